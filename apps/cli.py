@@ -1,0 +1,58 @@
+"""The ``touchstack`` command. Each subcommand lives in its own module under ``apps/commands/`` and exposes
+``register(subparsers)``, which adds its parser and sets ``func`` (taking the parsed args, returning an exit code)."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: subcommand modules, in the order ``touchstack --help`` lists them
+COMMAND_MODULES: tuple[str, ...] = (
+    "touchstack.apps.commands.devices",
+    "touchstack.apps.commands.serve",
+    "touchstack.apps.commands.echo",
+    "touchstack.apps.commands.info",
+    "touchstack.apps.commands.record",
+    "touchstack.apps.commands.emulate",
+    "touchstack.apps.commands.run",
+    "touchstack.apps.commands.adjectives",
+    "touchstack.apps.commands.record_camera",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="touchstack",
+        description="Tactile-manipulation stack: device drivers, emulated rigs, and apps over zenoh.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for mod in COMMAND_MODULES:
+        try:
+            m = importlib.import_module(mod)
+        except ModuleNotFoundError as e:
+            if e.name == mod:  # subcommand not written yet
+                continue
+            raise
+        m.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from touchstack.drivers.errors import TouchstackError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except TouchstackError as e:
+        print(f"touchstack {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

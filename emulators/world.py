@@ -1,0 +1,67 @@
+"""The physics world: one pybullet client (DIRECT unless a GUI is asked for) on a simulation clock.
+
+Time is ``step_count * dt_s``; nothing here reads the wall clock. The rig decides how fast steps happen relative to
+wall time (real time, a speed factor, or as fast as possible).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+
+ASSETS = Path(__file__).parent / "assets"
+
+
+class World:
+    def __init__(self, *, physics_hz: float = 1000.0, seed: int = 0, gui: bool = False,
+                 gravity_m_s2: float = -9.81) -> None:
+        if physics_hz < 1.0:
+            raise ValueError(f"physics_hz must be ≥ 1, got {physics_hz}")
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        self.dt_s = 1.0 / physics_hz
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.steps = 0
+        self._pre_step: list[Callable[[float], None]] = []
+        self._post_step: list[Callable[[float], None]] = []
+        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
+        p.setTimeStep(self.dt_s, physicsClientId=self.client)
+        p.setGravity(0, 0, gravity_m_s2, physicsClientId=self.client)
+        # deterministic solver settings: fixed iterations, no sleeping bodies
+        p.setPhysicsEngineParameter(numSolverIterations=50, deterministicOverlappingPairs=1,
+                                    physicsClientId=self.client)
+
+    @property
+    def time_s(self) -> float:
+        return self.steps * self.dt_s
+
+    def on_pre_step(self, fn: Callable[[float], None]) -> None:
+        """Run ``fn(t_s)`` before every physics step (actuators apply their commands here)."""
+        self._pre_step.append(fn)
+
+    def on_post_step(self, fn: Callable[[float], None]) -> None:
+        """Run ``fn(t_s)`` after every physics step (sensors read contacts here)."""
+        self._post_step.append(fn)
+
+    def step(self) -> None:
+        t = self.time_s
+        for fn in self._pre_step:
+            fn(t)
+        p.stepSimulation(physicsClientId=self.client)
+        self.steps += 1
+        t = self.time_s
+        for fn in self._post_step:
+            fn(t)
+
+    def child_rng(self, name: str) -> np.random.Generator:
+        """A generator seeded from the world seed and ``name``, so adding a device does not shift another's noise."""
+        key = sum((i + 1) * b for i, b in enumerate(name.encode()))
+        return np.random.default_rng([self.seed, key])
+
+    def close(self) -> None:
+        if p.isConnected(self.client):
+            p.disconnect(self.client)
