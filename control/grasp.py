@@ -1,0 +1,93 @@
+"""Grasp controllers of seed 000 (Chitta et al.), as pure functions of the gripper's state → a command.
+
+The switching controller (eq. 15) approaches at a target velocity while no contact force is sensed, then holds a
+probing force. The pure velocity and pure force controllers are beside it for the comparison of Fig. 6 vs Fig. 7.
+All of them read only the state they are given (device time included), so they behave the same at any loop rate
+or simulation speed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Literal
+
+CommandMode = Literal["velocity", "effort", "position"]
+
+
+@dataclass(frozen=True)
+class GripperSample:
+    """What the controllers see: device time, finger opening and its rate, and the per-finger contact forces."""
+
+    t_s: float
+    position_m: float
+    velocity_m_s: float
+    finger_forces_n: tuple[float, ...]
+
+    @property
+    def contact_force_n(self) -> float:
+        """The force both fingers agree on: the smaller of the per-finger forces (seed 000 requires both)."""
+        return min(self.finger_forces_n) if self.finger_forces_n else 0.0
+
+
+@dataclass(frozen=True)
+class GripperCommand:
+    mode: CommandMode
+    value: float  # m/s (velocity, negative closes), N (effort), m (position)
+    effort_limit_n: float  # the force the motor may use while executing it
+
+
+@dataclass(frozen=True)
+class VelocityGrasp:
+    """Pure velocity control: close at ``velocity_m_s`` whatever happens (crushes soft objects on contact)."""
+
+    velocity_m_s: float = 0.01
+    effort_limit_n: float = 100.0
+
+    def command(self, s: GripperSample) -> GripperCommand:
+        return GripperCommand("velocity", -abs(self.velocity_m_s), self.effort_limit_n)
+
+
+@dataclass(frozen=True)
+class ForceGrasp:
+    """Pure force control: command the probing force from the start (high impact force on rigid objects)."""
+
+    force_n: float = 20.0
+
+    def command(self, s: GripperSample) -> GripperCommand:
+        return GripperCommand("effort", self.force_n, self.force_n)
+
+
+@dataclass(frozen=True)
+class SwitchingGrasp:
+    """Velocity → force switching grasp (seed 000 eq. 15).
+
+    Approaches at ``velocity_m_s`` with the motor's effort limited to the probing force, so that the impact never
+    pushes harder than the probe; once both fingers sense more than ``contact_threshold_n`` it switches, and stays
+    switched, to holding ``force_n``. ``switched_at_s`` is the device time of the switch (None before it).
+    """
+
+    velocity_m_s: float = 0.01
+    force_n: float = 20.0
+    contact_threshold_n: float = 0.3
+    switched_at_s: float | None = None
+
+    def step(self, s: GripperSample) -> tuple[GripperCommand, "SwitchingGrasp"]:
+        ctl = self
+        if ctl.switched_at_s is None and s.contact_force_n > self.contact_threshold_n:
+            ctl = replace(self, switched_at_s=s.t_s)
+        if ctl.switched_at_s is None:
+            return GripperCommand("velocity", -abs(self.velocity_m_s), self.force_n), ctl
+        return GripperCommand("effort", self.force_n, self.force_n), ctl
+
+
+@dataclass(frozen=True)
+class WristRoll:
+    """Side-to-side roll of the wrist at ``frequency_hz`` (seed 000 §III: about 0.6 Hz) around ``centre_rad``."""
+
+    frequency_hz: float = 0.6
+    amplitude_rad: float = 0.8
+    centre_rad: float = 0.0
+
+    def angle_rad(self, t_s: float, start_s: float = 0.0) -> float:
+        return self.centre_rad + self.amplitude_rad * math.sin(2.0 * math.pi * self.frequency_hz * (t_s - start_s))
