@@ -69,7 +69,7 @@ def test_highpass_removes_slow_motion_keeps_spikes() -> None:
     _, s_dry = highpass_feature(t, taxels)
     _, s_wet = highpass_feature(t, spikes)
     # a first-order 5 Hz high-pass passes a 0.6 Hz roll at |H| ≈ 0.6/5: an order of magnitude down, not zero
-    assert s_dry < 0.1 * np.linalg.norm(taxels - taxels.mean(0), axis=1).std() and s_wet > 3 * s_dry
+    assert s_dry < 0.1 * np.linalg.norm(taxels, axis=1).std() and s_wet > 3 * s_dry
     assert highpass_norm(t, taxels).shape == (len(t),)
     with pytest.raises(ValueError, match="Nyquist"):
         highpass_feature(t[::20], taxels[::20], cutoff_hz=5.0)
