@@ -1,0 +1,1 @@
+"""tactile_msgs from ubi-agni/tactile_toolbox (definitions restated for ROS 2)."""

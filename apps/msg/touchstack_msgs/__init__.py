@@ -1,0 +1,1 @@
+"""touchstack's own ROS 2 message types."""

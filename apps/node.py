@@ -1,0 +1,265 @@
+"""DeviceNode: serves one configured driver on the bus.
+
+It runs the driver's lifecycle, publishes every frame as the family's messages (touchstack.apps.mapping), executes
+commands arriving on ``.../cmd/<name>``, publishes health as diagnostic_msgs/DiagnosticArray on ``.../health``, holds a
+liveliness token on ``touchstack/<rig>/<device>`` and answers ``.../info`` with device info, streams, commands,
+health and the message definitions of every type it uses.
+
+Bad input from a device never stops the node: timeouts and protocol errors are counted (by the driver) and reading
+goes on; a disconnect closes the driver and reopens it with back-off, counted in ``reconnects``.
+Commands run on one worker thread, one at a time, concurrently with the read loop; drivers' command methods must be
+callable while another thread waits in ``read_frame`` (the drivers' own readers make that so).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import queue
+import socket
+import threading
+from dataclasses import asdict
+from typing import Any
+
+import zenoh
+
+from touchstack.drivers.base import Device, State
+from touchstack.drivers.errors import DeviceTimeout, DisconnectedError, TouchstackError
+
+from . import bus, messages
+from .mapping import DIAGNOSTICS, CommandSpec, Context, mapping_for
+
+log = logging.getLogger(__name__)
+
+#: diagnostic_msgs/DiagnosticStatus levels
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+class DeviceNode:
+    def __init__(self, session: zenoh.Session, rig: str, name: str, device: Device[Any], *,
+                 health_period_s: float = 1.0, read_timeout_s: float = 0.5, reconnect_delay_s: float = 0.5,
+                 max_reconnect_delay_s: float = 5.0) -> None:
+        self.session = session
+        self.rig = rig
+        self.name = name
+        self.device = device
+        self.mapping = mapping_for(device)
+        self.family: str = getattr(device, "family")
+        self.health_period_s = health_period_s
+        self.read_timeout_s = read_timeout_s
+        self.reconnect_delay_s = reconnect_delay_s
+        self.max_reconnect_delay_s = max_reconnect_delay_s
+        self.key = bus.device_key(rig, name)
+        self.counters = {"published": 0, "reconnects": 0, "read_errors": 0, "node_errors": 0, "commands": 0,
+                         "command_errors": 0}
+        self.last_error = ""
+        self.last_device_time_s = float("nan")
+        self._stop = threading.Event()
+        self._commands: queue.Queue[tuple[str, Any, Any] | None] = queue.Queue()
+        self._threads: list[threading.Thread] = []
+        self._entities: list[Any] = []
+        self._publishers: dict[str, bus.StreamPublisher] = {}
+        self._health: bus.StreamPublisher | None = None
+        self._command_specs: dict[str, CommandSpec] = {c.name: c for c in self.mapping.commands}
+        self._ctx = Context(device=name)
+        self._description: dict[str, Any] = {}
+
+    # -- lifecycle -------------------------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Open, configure and start the driver, then declare everything on the bus and start serving."""
+        self._bring_up()
+        for spec in self.mapping.streams(self.device, self.name):
+            self._publishers[spec.name] = bus.StreamPublisher(
+                self.session, bus.stream_key(self.rig, self.name, spec.name), spec.typename)
+        self._health = bus.StreamPublisher(self.session, bus.stream_key(self.rig, self.name, "health"), DIAGNOSTICS)
+        cmd_keys = f"{self.key}/cmd/*"
+        self._entities += [
+            self.session.declare_subscriber(cmd_keys, lambda s: self._commands.put(("put", s, None))),
+            self.session.declare_queryable(cmd_keys, lambda q: self._commands.put(("query", q, None))),
+            self.session.declare_queryable(bus.info_key(self.rig, self.name), self._answer_info),
+            self.session.liveliness().declare_token(self.key),
+        ]
+        for target, tname in ((self._read_loop, "read"), (self._command_loop, "cmd"), (self._health_loop, "health")):
+            t = threading.Thread(target=target, name=f"{self.name}-{tname}", daemon=True)
+            t.start()
+            self._threads.append(t)
+
+    def stop(self) -> None:
+        """Stop serving, undeclare everything, leave the device stopped and closed."""
+        self._stop.set()
+        self._commands.put(None)
+        for t in self._threads:
+            t.join(timeout=self.read_timeout_s + 2.0)
+        for e in reversed(self._entities):
+            try:
+                e.undeclare()
+            except zenoh.ZError:
+                pass
+        for p in [*self._publishers.values(), *([self._health] if self._health else [])]:
+            try:
+                p.undeclare()
+            except zenoh.ZError:
+                pass
+        self._publishers.clear()
+        self._health = None
+        self._entities.clear()
+        self._threads.clear()
+        self.device.close()
+
+    def __enter__(self) -> DeviceNode:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _bring_up(self) -> None:
+        self.device.close()
+        self.device.open()
+        try:
+            self.device.configure()
+            self.device.start()
+        except BaseException:
+            self.device.close()
+            raise
+        info = self.device.info()
+        self._ctx = Context(device=self.name, serial=info.serial)
+        self._description = self.mapping.describe(self.device)
+
+    # -- streaming -------------------------------------------------------------------------------------------------
+    def _read_loop(self) -> None:
+        delay = self.reconnect_delay_s
+        while not self._stop.is_set():
+            try:
+                frame = self.device.read_frame(timeout_s=self.read_timeout_s)  # type: ignore[attr-defined]
+            except DeviceTimeout:
+                continue
+            except DisconnectedError as e:
+                self._note(f"disconnected: {e}")
+                if self._reconnect(delay):
+                    delay = self.reconnect_delay_s
+                else:
+                    delay = min(delay * 2, self.max_reconnect_delay_s)
+                continue
+            except TouchstackError as e:  # protocol/CRC/device errors: counted by the driver, reading goes on
+                self.counters["read_errors"] += 1
+                self._note(f"{type(e).__name__}: {e}")
+                continue
+            try:
+                self.publish_frame(frame)
+            except Exception as e:  # a conversion bug must not stop the stream; it is counted and reported
+                self.counters["node_errors"] += 1
+                self._note(f"cannot publish frame: {type(e).__name__}: {e}")
+                log.exception("%s: cannot publish frame", self.name)
+
+    def publish_frame(self, frame: Any) -> None:
+        self.last_device_time_s = frame.device_time_s
+        for stream, typename, msg in self.mapping.convert(frame, self._ctx):
+            pub = self._publishers[stream]
+            pub.put(messages.encode(msg, typename), frame.device_time_s)
+            self.counters["published"] += 1
+
+    def _reconnect(self, delay_s: float) -> bool:
+        if self._stop.wait(delay_s):
+            return False
+        try:
+            self._bring_up()
+        except TouchstackError as e:
+            self._note(f"reconnect failed: {e}")
+            return False
+        self.counters["reconnects"] += 1
+        return True
+
+    def _note(self, text: str) -> None:
+        self.last_error = text
+        log.warning("%s: %s", self.name, text)
+
+    # -- commands --------------------------------------------------------------------------------------------------
+    def _command_loop(self) -> None:
+        while True:
+            item = self._commands.get()
+            if item is None or self._stop.is_set():
+                return
+            kind, obj, _ = item
+            name = str(obj.key_expr).rsplit("/", 1)[-1]
+            try:
+                reply = self.execute(name, obj.payload.to_bytes() if obj.payload is not None else b"",
+                                     bus.typename_of(obj.encoding))
+            except Exception as e:  # every failure goes back to the caller, none stops the node
+                self.counters["command_errors"] += 1
+                text = f"{self.key}/cmd/{name}: {type(e).__name__}: {e}"
+                self._note(text)
+                if kind == "query":
+                    obj.reply_err(text)
+                    obj.drop()
+                continue
+            if kind == "query":
+                obj.reply(obj.key_expr, reply)
+                obj.drop()
+
+    def execute(self, name: str, payload: bytes, typename: str | None = None) -> str:
+        """Decode and run one command; returns the reply text, raises on an unknown command, bad payload, or the
+        driver's refusal (e.g. SafetyLimitError)."""
+        spec = self._command_specs.get(name)
+        if spec is None:
+            raise KeyError(f"unknown command {name!r}; {self.family} accepts: "
+                           f"{', '.join(self._command_specs) or 'no commands'}")
+        if typename is not None and typename != spec.typename:
+            raise TypeError(f"payload type {typename} does not match {spec.typename}")
+        msg = messages.decode(payload or messages.encode(messages.make(spec.typename), spec.typename), spec.typename)
+        self.device.require_running(f"execute {name}")
+        self.counters["commands"] += 1
+        return spec.run(self.device, msg)
+
+    # -- info and health -------------------------------------------------------------------------------------------
+    def describe(self) -> dict[str, Any]:
+        info = asdict(self.device.info())
+        streams = [{"name": s.name, "key": bus.stream_key(self.rig, self.name, s.name), "type": s.typename,
+                    "doc": s.doc} for s in self.mapping.streams(self.device, self.name)]
+        streams.append({"name": "health", "key": bus.stream_key(self.rig, self.name, "health"), "type": DIAGNOSTICS,
+                        "doc": "driver and node counters, 1 Hz"})
+        commands = [{"name": c.name, "key": bus.cmd_key(self.rig, self.name, c.name), "type": c.typename,
+                     "doc": c.doc} for c in self.mapping.commands]
+        types = sorted({s["type"] for s in streams} | {c["type"] for c in commands})
+        return {
+            "rig": self.rig, "device": self.name, "type": self.device.type_name, "family": self.family,
+            "port": self.device.port, "state": self.device.state.value, "info": info,
+            "node": {"zid": str(self.session.zid()), "host": socket.gethostname(), "pid": os.getpid()},
+            "streams": streams, "commands": commands, "health": self.health(),
+            "last_device_time_s": self.last_device_time_s, "last_error": self.last_error,
+            "message_definitions": {t: messages.message_definition(t) for t in types},
+            **self._description,
+        }
+
+    def _answer_info(self, query: zenoh.Query) -> None:
+        try:
+            body = json.dumps(self.describe(), default=str, allow_nan=True)
+            query.reply(bus.info_key(self.rig, self.name), body, encoding=zenoh.Encoding.APPLICATION_JSON)
+        except Exception as e:  # never let a query kill the callback thread
+            query.reply_err(f"{self.key}: cannot describe: {e}")
+
+    def health(self) -> dict[str, int]:
+        return {**self.device.health.snapshot(), **self.counters}
+
+    def health_message(self) -> Any:
+        h = self.health()
+        running = self.device.state is State.RUNNING
+        level = OK if running and not (h["drops"] or h["protocol_errors"] or h["node_errors"]) else \
+            (WARN if running else ERROR)
+        status = messages.make(
+            "diagnostic_msgs/msg/DiagnosticStatus", level=level, name=self.key, hardware_id=self.device.port,
+            message=self.last_error or self.device.state.value,
+            values=[messages.make("diagnostic_msgs/msg/KeyValue", key=k, value=str(v)) for k, v in h.items()])
+        return messages.make(DIAGNOSTICS, header=messages.header(self.last_device_time_s, self.name), status=[status])
+
+    def _health_loop(self) -> None:
+        while not self._stop.wait(self.health_period_s):
+            try:
+                t = self.last_device_time_s if math.isfinite(self.last_device_time_s) else 0.0
+                if self._health is not None:
+                    self._health.put(messages.encode(self.health_message(), DIAGNOSTICS), t)
+            except Exception:
+                log.exception("%s: cannot publish health", self.name)
+
