@@ -64,8 +64,9 @@ def test_highpass_removes_slow_motion_keeps_spikes() -> None:
     slow = 5 + 2 * np.sin(2 * np.pi * 0.6 * t)  # the roll itself
     taxels = np.column_stack([slow, slow * 0.5])
     spikes = taxels.copy()
-    for t0 in (1.0, 3.0, 5.0, 7.0):
-        spikes[int(t0 * fs), :] += 1.0
+    for t0 in (0.8, 1.6, 2.5, 3.3, 4.1, 5.0, 5.8, 6.6, 7.5, 8.3):  # each roll reversal: a ringing slosh transient
+        tt = t[t >= t0][:30] - t0
+        spikes[int(t0 * fs): int(t0 * fs) + len(tt), :] += (np.exp(-tt / 0.08) * np.sin(2 * np.pi * 15 * tt))[:, None]
     _, s_dry = highpass_feature(t, taxels)
     _, s_wet = highpass_feature(t, spikes)
     # a first-order 5 Hz high-pass passes a 0.6 Hz roll at |H| ≈ 0.6/5: an order of magnitude down, not zero
