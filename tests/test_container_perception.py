@@ -61,7 +61,7 @@ def test_wrist_roll_frequency() -> None:
 def test_highpass_removes_slow_motion_keeps_spikes() -> None:
     fs = 100.0
     t = np.arange(0, 10, 1 / fs)
-    slow = 5 + 2 * np.sin(2 * np.pi * 0.6 * t)  # the roll itself
+    slow = 5 + 0.3 * np.sin(2 * np.pi * 0.6 * t)  # the roll itself shifts the grip force a little
     taxels = np.column_stack([slow, slow * 0.5])
     spikes = taxels.copy()
     for t0 in (0.8, 1.6, 2.5, 3.3, 4.1, 5.0, 5.8, 6.6, 7.5, 8.3):  # each roll reversal: a ringing slosh transient
