@@ -186,12 +186,16 @@ def _read_text(name: str) -> str:
     return resources.files(__name__).joinpath(name).read_text(encoding="utf-8")
 
 
-@functools.cache
 def load_table(key: str) -> ControlTable:
     """A table by key (``mx28-p1``, ``mx28-p2``, ``xm430-w350``) or file stem."""
     stem = key.replace("-", "_").lower()
     if stem not in _MODEL_FILES:
         raise ConfigError("unknown Dynamixel model table", value=key, allowed="mx28-p1, mx28-p2, xm430-w350")
+    return _load(stem)
+
+
+@functools.cache
+def _load(stem: str) -> ControlTable:
     facts = tomllib.loads(_read_text(f"{stem}.toml"))
     items: dict[str, Item] = {}
     for row in csv.DictReader(io.StringIO(_read_text(str(facts["table"])))):
