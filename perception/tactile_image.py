@@ -85,7 +85,7 @@ def cell_centres_m(rows: int, cols: int, pitch_m: tuple[float, float],
                    origin_m: tuple[float, float] = (0.0, 0.0)) -> tuple[FloatArray, FloatArray]:
     """x (along columns) and y (along rows) of every cell centre, each (rows, cols)."""
     r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
-    return origin_m[0] + c * pitch_m[1], origin_m[1] + r * pitch_m[0]
+    return (origin_m[0] + c * pitch_m[1]).astype(np.float64), (origin_m[1] + r * pitch_m[0]).astype(np.float64)
 
 
 def _interior(mask: BoolArray) -> BoolArray:
