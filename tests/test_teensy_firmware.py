@@ -1,0 +1,277 @@
+"""The emulated Teensy firmware, fed bytes directly (no rig): protocol, errors, limits, test state machine.
+
+The plant here is a one-dimensional spring object between the fingers: it exercises the firmware's state machine
+and motor model without the physics scene (the rig tests in test_teensy_rig.py use the real pybullet scene)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from touchstack.drivers.teensy import codec as c
+from touchstack.emulators.teensy import TeensyFirmware
+
+
+class SpringPlant:
+    def __init__(self, width_m: float = 0.06, stiffness_n_m: float = 2000.0, opening_m: float = 0.08,
+                 dt_s: float = 0.001) -> None:
+        self.x = opening_m
+        self.w = width_m
+        self.k = stiffness_n_m
+        self.dt = dt_s
+        self.f = 0.0
+
+    def finger_opening_m(self) -> float:
+        return self.x
+
+    def drive(self, velocity_m_s: float, max_force_n: float) -> None:
+        x = min(0.085, max(0.0, self.x + velocity_m_s * self.dt))
+        if x < self.w:
+            x = max(x, self.w - max_force_n / self.k) if velocity_m_s <= 0 else x
+            if velocity_m_s == 0.0 and max_force_n < self.k * (self.w - self.x):
+                x = self.w - max_force_n / self.k  # object pushes fingers back to where the cap holds it
+        self.x = x
+        self.f = self.k * max(0.0, self.w - self.x) if max_force_n > 0 else 0.0
+
+    def applied_force_n(self) -> float:
+        return self.f
+
+    def taxel_forces_n(self) -> np.ndarray:
+        grip = self.k * max(0.0, self.w - self.x)
+        per = np.array([0, 0.1, 0.25, 0.3, 0.25, 0.1, 0])
+        return np.concatenate([per, per]) * grip
+
+
+class Bench:
+    def __init__(self, plant: SpringPlant | None = None, **kw: object) -> None:
+        self.plant = plant or SpringPlant()
+        self.out = bytearray()
+        self.fw = TeensyFirmware(self.plant, np.random.default_rng(1), dt_s=0.001, write=self.out.extend, **kw)
+        self.t = 0.0
+
+    def type(self, text: str) -> None:
+        self.fw.on_bytes(text.encode())
+
+    def run(self, seconds: float) -> None:
+        for _ in range(int(round(seconds / 0.001))):
+            self.t += 0.001
+            self.fw.step(self.t)
+
+    def lines(self) -> list[c.DeviceLine]:
+        raw = bytes(self.out)
+        self.out.clear()
+        return [c.parse_device_line(x) for x in raw.split(b"\n") if x.strip()]
+
+    def ask(self, text: str) -> c.DeviceLine:
+        self.type(text + "\r\n")
+        replies = [x for x in self.lines() if isinstance(x, (c.Reply, c.ErrorReply))]
+        assert len(replies) == 1, replies
+        return replies[0]
+
+
+def test_typed_version_query_without_checksum() -> None:
+    b = Bench()
+    r = b.ask("ver")
+    assert isinstance(r, c.Reply) and r.name == "VER"
+    assert r.fields()["protocol"] == "TSG/1.0" and r.fields()["taxels"] == "7"
+
+
+def test_help_lists_every_command() -> None:
+    b = Bench()
+    b.type("HELP\r\n")
+    lines = b.lines()
+    infos = [x.text for x in lines if isinstance(x, c.Info)]
+    assert isinstance(lines[-1], c.Reply) and lines[-1].values == (str(len(c.COMMANDS)),)
+    for spec in c.COMMANDS:
+        assert any(t.startswith(spec.name) for t in infos), spec.name
+
+
+def test_backspace_edits_the_line() -> None:
+    b = Bench()
+    r = b.ask("VEX\x7fR")
+    assert isinstance(r, c.Reply) and r.name == "VER"
+
+
+@pytest.mark.parametrize("line,code", [
+    ("FROB", c.ErrorCode.UNKNOWN_COMMAND),
+    ("POS", c.ErrorCode.BAD_ARGUMENT),
+    ("POS abc", c.ErrorCode.BAD_ARGUMENT),
+    ("POS 500", c.ErrorCode.OUT_OF_RANGE),
+    ("POS nan", c.ErrorCode.OUT_OF_RANGE),
+    ("VEL 1e9", c.ErrorCode.OUT_OF_RANGE),
+    ("CLOSE 16", c.ErrorCode.FORCE_LIMIT),
+    ("FORCE 15.5", c.ErrorCode.FORCE_LIMIT),
+    ("TEST fmax=20", c.ErrorCode.FORCE_LIMIT),
+    ("TEST force=9 fmax=5", c.ErrorCode.OUT_OF_RANGE),
+    ("TEST bogus=1", c.ErrorCode.BAD_ARGUMENT),
+    ("TEST speed=x", c.ErrorCode.BAD_ARGUMENT),
+    ("STREAM -1", c.ErrorCode.OUT_OF_RANGE),
+    ("CRC MAYBE", c.ErrorCode.BAD_ARGUMENT),
+    ("VER*0000", c.ErrorCode.CHECKSUM),
+    ("VER*12", c.ErrorCode.CHECKSUM),
+    ("@x VER", c.ErrorCode.BAD_ARGUMENT),
+    ("CAL 99 1", c.ErrorCode.OUT_OF_RANGE),
+])
+def test_bad_input_gets_an_error_reply(line: str, code: c.ErrorCode) -> None:
+    b = Bench()
+    r = b.ask(line)
+    assert isinstance(r, c.ErrorReply), r
+    assert r.code == code, r
+    assert b.ask("VER").name == "VER"  # and the firmware is still alive
+
+
+def test_binary_garbage_never_crashes() -> None:
+    b = Bench()
+    rng = np.random.default_rng(3)
+    b.fw.on_bytes(bytes(rng.integers(0, 256, 5000, dtype=np.uint8)))
+    b.type("\r\n")
+    b.lines()  # every reply still parses (sealed lines)
+    assert isinstance(b.ask("VER"), c.Reply)
+
+
+def test_too_long_line_is_rejected() -> None:
+    b = Bench()
+    r = b.ask("X" * 300)
+    assert isinstance(r, c.ErrorReply) and r.code == c.ErrorCode.LINE_TOO_LONG
+
+
+def test_request_id_and_checksum_are_echoed_and_required_when_asked() -> None:
+    b = Bench()
+    b.fw.on_bytes(c.command_line(c.Command("CRC", ("REQUIRE",), req_id=7)))
+    r = b.lines()[-1]
+    assert isinstance(r, c.Reply) and r.req_id == 7 and r.values == ("REQUIRE",)
+    r2 = b.ask("VER")
+    assert isinstance(r2, c.ErrorReply) and r2.code == c.ErrorCode.CHECKSUM_REQUIRED
+    assert isinstance(b.ask("CRC OPTIONAL"), c.Reply)  # the way back is typeable
+    assert isinstance(b.ask("VER"), c.Reply)
+
+
+def test_open_close_move_the_fingers_and_close_squeezes_with_the_asked_force() -> None:
+    b = Bench(SpringPlant(width_m=0.05, stiffness_n_m=3000.0, opening_m=0.03))
+    assert isinstance(b.ask("OPEN"), c.Reply)
+    b.run(2.0)
+    assert b.plant.x == pytest.approx(0.085, abs=1e-4)
+    assert isinstance(b.ask("CLOSE 6"), c.Reply)
+    b.run(2.0)
+    assert b.plant.f == pytest.approx(6.0, rel=0.02)
+    b.type("GET\r\n")
+    f = [x for x in b.lines() if isinstance(x, c.Sample)][-1]
+    assert f.grip_mn == pytest.approx(6000, rel=0.05)
+    assert f.position_um == pytest.approx(b.plant.x * 1e6, abs=5)
+
+
+def test_backlash_delays_the_fingers_on_reversal() -> None:
+    b = Bench(SpringPlant(width_m=0.0, opening_m=0.04))
+    b.ask("VEL 10")
+    b.run(0.2)
+    x0 = b.plant.x
+    b.ask("VEL -10")
+    b.run(0.01)  # 0.1 mm of motor travel: inside the 0.3 mm gap, the fingers have not moved
+    assert b.plant.x == pytest.approx(x0, abs=1e-9)
+    b.run(0.1)
+    assert b.plant.x < x0 - 0.0005
+
+
+def test_stream_rate_sets_frames_per_sim_second() -> None:
+    b = Bench()
+    b.ask("STREAM 200")
+    b.run(1.0)
+    frames = [x for x in b.lines() if isinstance(x, c.Sample)]
+    # the 5 ms grid starts at the STREAM command (t=0): a frame at the first step, then 0.005 s ... 1.000 s
+    assert len(frames) == 201
+    dt = np.diff([f.t_us for f in frames[1:]])
+    assert np.all(dt == 5000)
+    assert [f.seq for f in frames] == list(range(201))
+    assert max(abs(f.velocity_um_s) for f in frames) < 100  # at rest: encoder noise only
+
+
+def _run_test(b: Bench, args: str = "") -> tuple[list[c.Sample], c.Event]:
+    r = b.ask(f"TEST {args}")
+    assert isinstance(r, c.Reply) and r.values[0] == "STARTED", r
+    frames: list[c.Sample] = []
+    for _ in range(100):
+        b.run(0.1)
+        lines = b.lines()
+        frames += [x for x in lines if isinstance(x, c.Sample)]
+        done = [x for x in lines if isinstance(x, c.Event) and x.words[:1] == ("DONE",)]
+        if done:
+            return frames, done[0]
+    raise AssertionError("tactile test never ended")
+
+
+def test_tactile_test_on_a_stiff_object_acquires_the_force() -> None:
+    b = Bench(SpringPlant(width_m=0.05, stiffness_n_m=20000.0))
+    frames, done = _run_test(b, "force=4 fmax=8 dmax=5 rate=50")
+    assert done.get("result") == "ACQUIRED"
+    assert float(done.get("force_n")) == pytest.approx(4.0, rel=0.1)
+    assert float(done.get("deform_mm")) < 1.0
+    assert max(sum(f.taxels_mn) for f in frames) / 1000 <= 8.0 * 2
+    assert all(f.status & c.STATUS_TEST for f in frames[:-1])
+
+
+def test_tactile_test_on_a_soft_object_stops_at_the_deformation_limit() -> None:
+    b = Bench(SpringPlant(width_m=0.05, stiffness_n_m=300.0))
+    frames, done = _run_test(b, "force=4 fmax=8 dmax=3 rate=50")
+    assert done.get("result") == "DEFORM_LIMIT"
+    assert float(done.get("deform_mm")) == pytest.approx(3.0, abs=0.3)
+    assert float(done.get("force_n")) < 4.0
+
+
+def test_tactile_test_without_object_reports_no_contact() -> None:
+    b = Bench(SpringPlant(width_m=0.0))
+    frames, done = _run_test(b, "speed=40")
+    assert done.get("result") == "NO_CONTACT"
+
+
+def test_stop_aborts_a_running_test_and_busy_refuses_motion() -> None:
+    b = Bench(SpringPlant(width_m=0.02))
+    b.ask("TEST speed=5")
+    b.run(0.2)
+    r = b.ask("OPEN")
+    assert isinstance(r, c.ErrorReply) and r.code == c.ErrorCode.BUSY
+    b.type("STOP\r\n")
+    lines = b.lines()
+    done = [x for x in lines if isinstance(x, c.Event) and x.words[:1] == ("DONE",)]
+    assert done and done[0].get("result") == "ABORTED"
+
+
+def test_tare_zeroes_the_taxels() -> None:
+    b = Bench(SpringPlant(width_m=0.0))
+    b.run(0.05)
+    b.ask("TARE")
+    b.run(0.05)
+    b.type("GET\r\n")
+    f = [x for x in b.lines() if isinstance(x, c.Sample)][-1]
+    assert max(abs(v) for v in f.taxels_mn) < 40  # noise only (1.5 counts ≈ 7.5 mN σ)
+
+
+def test_flim_cannot_exceed_the_current_limit() -> None:
+    b = Bench()
+    r = b.ask("ILIM 100")
+    assert isinstance(r, c.Reply)
+    flim = float(r.fields()["flim"])
+    assert flim == pytest.approx(0.1 * b.fw.newton_per_amp, rel=1e-3)
+    assert isinstance(b.ask(f"FLIM {flim + 1}"), c.ErrorReply)
+
+
+def test_can_commands_share_the_handlers() -> None:
+    sent: list[tuple[int, bytes]] = []
+    plant = SpringPlant(width_m=0.05, stiffness_n_m=20000.0)
+    fw = TeensyFirmware(plant, np.random.default_rng(1), dt_s=0.001, send_can=lambda i, d: sent.append((i, d)))
+    fw.on_can(c.can_id(c.FN_COMMAND, 1), c.CanCommand(0x01, 5).pack())
+    fid, data = sent[-1]
+    assert fid == c.can_id(c.FN_REPLY, 1)
+    rep = c.CanReply.unpack(data)
+    assert (rep.op, rep.req, rep.code) == (0x01, 5, 0) and rep.value >> 24 == 1
+    fw.on_can(c.can_id(c.FN_COMMAND, 1), c.CanCommand(c.OP_SET, 6, 25000, c.SETTINGS["FLIM"][0]).pack())
+    assert c.CanReply.unpack(sent[-1][1]).code == c.ErrorCode.OUT_OF_RANGE  # 25 N > the 400 mA current-limited force
+    fw.on_can(c.can_id(c.FN_COMMAND, 1), c.CanCommand(0x0B, 7, 100_000, 1).pack())  # STREAM 100 Hz
+    sent.clear()
+    asm = c.CanFrameAssembler()
+    for k in range(100):
+        fw.step((k + 1) * 0.001)
+    samples = [s for i, d in sent if (fn := c.split_can_id(i)) and fn[0] >= c.FN_FRAME
+               for s in [asm.feed(fn[0], d)] if s is not None]
+    assert len(samples) == 11 and asm.incomplete == 0  # t = 1 ms, 10 ms, ..., 100 ms
+    fw.on_can(c.can_id(c.FN_COMMAND, 2), c.CanCommand(0x01, 5).pack())  # another node's command: ignored
+    assert c.split_can_id(sent[-1][0]) != (c.FN_REPLY, 2)
