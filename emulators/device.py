@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol
 
 import numpy as np
 
+from .faults import DeviceFaults
+
 if TYPE_CHECKING:
     from .world import World
 
@@ -36,6 +38,9 @@ class StreamChannel:
     half_duplex: bool = False
     usb_latency_s: float = 0.0  # USB-serial adapters (FTDI latency timer) or USB CDC poll interval
     bits_per_byte: int = 10  # 8N1
+    turnaround_s: float = 0.0  # half duplex: the bus driver switching direction before the device answers
+    url_scheme: str = "socket"  # tcp: the port string is f"{url_scheme}://127.0.0.1:PORT"
+    tcp_port: int = 0  # tcp: 0 = any free port (kept across unplug/replug)
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,8 @@ class CanChannel:
 class TransactionChannel:
     protocol: Literal["i2c", "spi"]
     bit_rate_hz: int = 400_000
+    address: int | None = None  # I2C: the device's 7-bit address; other addresses NACK (None: answer any)
+    tcp_port: int = 0
 
 
 Channel = StreamChannel | CanChannel | TransactionChannel
@@ -72,6 +79,7 @@ class EmulatorContext:
     options: dict[str, Any]
     rng: np.random.Generator  # seeded per device from the rig seed and the device name
     link: Link = field(default=None)  # type: ignore[assignment]  # set by the rig before start()
+    faults: DeviceFaults = field(default_factory=DeviceFaults)  # read .drift.at(t_s) and .stalled (rig faults)
 
 
 class DeviceEmulator(abc.ABC):
@@ -109,6 +117,17 @@ class DeviceEmulator(abc.ABC):
     def on_transaction(self, request: bytes, t_s: float) -> bytes:
         """One I2C/SPI transaction; return the bytes read back."""
         raise NotImplementedError
+
+    def on_i2c(self, address: int, write: bytes, read_len: int, t_s: float) -> bytes:
+        """One I2C transaction (write ``write``, repeated START, read ``read_len`` bytes). Override when the device
+        must tell a write-only from a read transaction; by default ``on_transaction(write, t_s)``. The rig pads a
+        short answer with 0xFF (the bus pulled high) and cuts a long one to ``read_len``."""
+        return self.on_transaction(write, t_s)
+
+    def on_spi(self, mosi: bytes, chip_select: int, t_s: float) -> bytes:
+        """One SPI shift with ``chip_select`` asserted; one MISO byte per MOSI byte (padded with 0xFF / cut by the
+        rig). By default ``on_transaction(mosi, t_s)``."""
+        return self.on_transaction(mosi, t_s)
 
     def unplugged(self) -> None:
         """The rig cut the channel (fault injection); state may reset like a power cycle."""

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -26,6 +27,7 @@ class World:
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.steps = 0
+        self.scene: Any = None  # what scene.build_scene made (the rig sets it), for emulators to find bodies
         self._pre_step: list[Callable[[float], None]] = []
         self._post_step: list[Callable[[float], None]] = []
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
