@@ -120,6 +120,30 @@ def message_definition(typename: str) -> str:
     return text
 
 
+def register_definition(typename: str, text: str) -> None:
+    """Teach the typestore a type from its ``ros2msg`` schema text (as the info queryable and MCAP files carry it):
+    the type's own fields, then ``MSG: pkg/Name`` sections for dependencies the store does not know yet."""
+    store = typestore()
+    bodies: dict[str, list[str]] = {typename: []}
+    current = typename
+    for line in text.splitlines():
+        if line.startswith("====="):
+            continue
+        if line.startswith("MSG: "):
+            pkg, _, name = line[5:].strip().partition("/")
+            current = f"{pkg}/msg/{name}" if "/msg/" not in line else line[5:].strip()
+            bodies[current] = []
+            continue
+        bodies[current].append(line)
+    new: dict[str, Any] = {}
+    for name, lines in bodies.items():
+        if name not in store.types:
+            new.update(get_types_from_msg("\n".join(lines), name))
+    if new:
+        store.register(new)
+    message_definition.cache_clear()
+
+
 def type_hash(typename: str) -> str:
     """RIHS01 hash, as rmw_zenoh puts in its key expressions."""
     return str(typestore().hash_rihs01(typename))
