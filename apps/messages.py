@@ -170,10 +170,14 @@ def header(t_s: float, frame_id: str) -> Any:
 
 # --- printing -----------------------------------------------------------------------------------------------------
 
+#: rosbags' names that are not fields of the .msg (the placeholder byte of empty structs is still on the wire)
+_HIDDEN = ("__msgtype__", "structure_needs_at_least_one_member")
+
+
 def to_plain(msg: Any, max_items: int | None = None) -> Any:
     """Message → dicts, lists and scalars (numpy arrays become lists), for printing and JSON."""
     if hasattr(msg, "__dataclass_fields__"):
-        return {k: to_plain(getattr(msg, k), max_items) for k in msg.__dataclass_fields__ if k != "__msgtype__"}
+        return {k: to_plain(getattr(msg, k), max_items) for k in msg.__dataclass_fields__ if k not in _HIDDEN}
     if isinstance(msg, np.ndarray):
         msg = msg.tolist()
     if isinstance(msg, (list, tuple)):
