@@ -1,0 +1,91 @@
+"""`touchstack echo` and `touchstack record` as subprocesses, decoding a live stream another process publishes
+(tests/bus_peer.py). Hermetic: explicit tcp endpoint on 127.0.0.1, multicast scouting off."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from bus_peer import free_endpoint, start_peer, stop_peer
+
+KEY = "touchstack/testrig/gripper/joint_states"
+
+
+def touchstack(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "touchstack.apps.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def run_against_peer(cli_args: list[str], peer_args: list[str]) -> subprocess.CompletedProcess[str]:
+    """Start the publisher (listening), then the CLI (connecting); the publisher waits for the CLI's subscriber."""
+    ep = free_endpoint()
+    peer = start_peer(ep, *peer_args)
+    try:
+        return touchstack(*cli_args, "--connect", ep, "--no-multicast")
+    finally:
+        stop_peer(peer)
+
+
+def test_echo_count_decodes_live_stream() -> None:
+    r = run_against_peer(["echo", KEY, "--count", "3", "--timeout", "20"], ["--count", "3"])
+    assert r.returncode == 0, r.stderr
+    docs = [d for d in r.stdout.split("---\n") if d.strip()]
+    assert len(docs) == 3
+    for i, doc in enumerate(docs):
+        assert f"# {KEY} [sensor_msgs/msg/JointState] seq={i} device_time={10 + 0.01 * i:.6f}s" in doc
+        assert "name: [gripper_opening]" in doc
+        assert f"position: [{0.001 * i}]" in doc
+        assert f"effort: [{0.5 * i}]" in doc
+        assert "frame_id: gripper" in doc
+
+
+def test_echo_json_counts_gaps() -> None:
+    r = run_against_peer(["echo", "touchstack/testrig/**", "--count", "4", "--json", "--timeout", "20"],
+                         ["--count", "5", "--skip", "1"])
+    assert r.returncode == 0, r.stderr
+    rows = [json.loads(line) for line in r.stdout.splitlines()]
+    assert [row["seq"] for row in rows] == [0, 2, 3, 4]
+    assert [row["msg"]["position"][0] for row in rows] == pytest.approx([0.0, 0.002, 0.003, 0.004])
+    assert "1 lost (sequence gaps)" in r.stderr
+
+
+def test_echo_once_times_out_without_publisher() -> None:
+    r = touchstack("echo", KEY, "--once", "--timeout", "0.5", "--connect", free_endpoint(), "--no-multicast")
+    assert r.returncode == 1
+    assert "timeout: 0 message(s)" in r.stderr
+
+
+def test_record_mcap_readable_without_touchstack(tmp_path: Path) -> None:
+    out = tmp_path / "run.mcap"
+    r = run_against_peer(["record", "touchstack/testrig/**", "--out", str(out), "--count", "5"],
+                         ["--count", "6", "--skip", "2"])
+    assert r.returncode == 0, r.stderr
+    assert "wrote 5 messages on 1 channel(s)" in r.stderr and "1 lost" in r.stderr
+    with out.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == 5
+        (schema,) = summary.schemas.values()
+        assert (schema.name, schema.encoding) == ("sensor_msgs/msg/JointState", "ros2msg")
+        (channel,) = summary.channels.values()
+        assert (channel.topic, channel.message_encoding) == (f"/{KEY}", "cdr")
+        assert reader.get_header().profile == "ros2"
+        rows = [(msg.sequence, msg.publish_time, decoded.position[0], decoded.effort[0])
+                for _, _, msg, decoded in reader.iter_decoded_messages()]
+    assert [r[0] for r in rows] == [0, 1, 3, 4, 5]
+    assert [r[1] for r in rows] == [round((10 + 0.01 * s) * 1e9) for s in (0, 1, 3, 4, 5)]
+    assert [r[2] for r in rows] == pytest.approx([0.001 * s for s in (0, 1, 3, 4, 5)])
+    assert [r[3] for r in rows] == pytest.approx([0.5 * s for s in (0, 1, 3, 4, 5)])
+
+
+def test_help_everywhere() -> None:
+    for cmd in ("serve", "echo", "info", "record"):
+        r = touchstack(cmd, "--help")
+        assert r.returncode == 0 and "--no-multicast" in r.stdout and "--connect" in r.stdout, cmd
