@@ -347,7 +347,10 @@ class TeensyFirmware:
                                              c.ErrorCode.BAD_ARGUMENT).pack())
             return
         try:
-            cmd = self._can_to_command(cc)
+            try:
+                cmd = c.can_to_command(cc)
+            except c.CodecError as e:
+                raise Refused(e.code, e.text) from None
             out = self._dispatch(cmd)
         except Refused as e:
             self._can(c.FN_REPLY, c.CanReply(cc.op, cc.req, int(e.code)).pack())
@@ -357,49 +360,6 @@ class TeensyFirmware:
     def _can(self, function: int, payload: bytes) -> None:
         if self._send_can is not None:
             self._send_can(c.can_id(function, self.node, self.can_base), payload)
-
-    @staticmethod
-    def _can_to_command(cc: c.CanCommand) -> c.Command:
-        """Map a binary CAN command onto the line command it stands for (one set of handlers for both)."""
-        def mm(v: int) -> str:
-            return f"{v / 1000.0:g}"
-        if cc.op in (c.OP_SET, c.OP_GET):
-            name = c.PARAM_IDS.get(cc.a1)
-            if name is None:
-                raise Refused(c.ErrorCode.BAD_ARGUMENT, f"unknown parameter id {cc.a1}")
-            if name in c.TEST_PARAMS:
-                if cc.op == c.OP_GET:
-                    return c.Command("TEST", ("?",), ((name, ""),))
-                return c.Command("TEST", ("SET",), ((name, f"{cc.a0 / c.TEST_PARAMS[name][1]:g}"),))
-            scale = c.SETTINGS[name][1]
-            if cc.op == c.OP_GET:
-                return c.Command(name)
-            if name == "CRC":
-                return c.Command(name, ("REQUIRE" if cc.a0 else "OPTIONAL",))
-            return c.Command(name, (f"{cc.a0 / scale:g}",))
-        if cc.op == c.OP_CAL_SET:
-            return c.Command("CAL", (str(cc.a1), f"{cc.a0 / 1000.0:g}"))
-        if cc.op == c.OP_CAL_REF:
-            return c.Command("CAL", ("REF", str(cc.a1), mm(cc.a0)))
-        spec = c.OPCODES.get(cc.op)
-        if spec is None:
-            raise Refused(c.ErrorCode.UNKNOWN_COMMAND, f"unknown opcode 0x{cc.op:02X}")
-        n = spec.name
-        if n == "OPEN":
-            return c.Command(n, (mm(cc.a1 * 100),) if cc.a1 else ())
-        if n == "CLOSE":
-            return c.Command(n, (mm(cc.a0),) if cc.a0 else ())
-        if n == "POS":
-            return c.Command(n, (mm(cc.a0),) + ((mm(cc.a1 * 100),) if cc.a1 else ()))
-        if n in ("VEL", "FORCE"):
-            return c.Command(n, (mm(cc.a0),))
-        if n in c.SETTINGS:  # a1 = 1: set to a0 (scaled integer), a1 = 0: query
-            if not cc.a1:
-                return c.Command(n)
-            if n == "CRC":
-                return c.Command(n, ("REQUIRE" if cc.a0 else "OPTIONAL",))
-            return c.Command(n, (f"{cc.a0 / c.SETTINGS[n][1]:g}",))
-        return c.Command(n)
 
     # -- helpers ---------------------------------------------------------------------------------------------------
     @staticmethod

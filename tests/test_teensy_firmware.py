@@ -25,7 +25,7 @@ class SpringPlant:
         return self.x
 
     def drive(self, velocity_m_s: float, max_force_n: float) -> None:
-        x = min(0.085, max(0.0, self.x + velocity_m_s * self.dt))
+        x = min(0.11, max(0.0, self.x + velocity_m_s * self.dt))
         if x < self.w:
             x = max(x, self.w - max_force_n / self.k) if velocity_m_s <= 0 else x
             if velocity_m_s == 0.0 and max_force_n < self.k * (self.w - self.x):
@@ -150,7 +150,7 @@ def test_open_close_move_the_fingers_and_close_squeezes_with_the_asked_force() -
     b = Bench(SpringPlant(width_m=0.05, stiffness_n_m=3000.0, opening_m=0.03))
     assert isinstance(b.ask("OPEN"), c.Reply)
     b.run(2.0)
-    assert b.plant.x == pytest.approx(0.085, abs=1e-4)
+    assert b.plant.x == pytest.approx(0.11, abs=1e-4)
     assert isinstance(b.ask("CLOSE 6"), c.Reply)
     b.run(2.0)
     assert b.plant.f == pytest.approx(6.0, rel=0.02)

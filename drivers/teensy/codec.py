@@ -529,3 +529,113 @@ def unwrap(prev_raw: int, prev_unwrapped: int, raw: int, modulus: int) -> int:
 def help_lines() -> Iterable[str]:
     for c in COMMANDS:
         yield f"{c.usage} -- {c.help}"
+
+
+# --- the CAN binding of the line commands -----------------------------------------------------------------------
+
+def _milli(text: str, what: str) -> int:
+    try:
+        v = float(text)
+    except ValueError:
+        raise CodecError(ErrorCode.BAD_ARGUMENT, f"{what} {text!r} is not a number") from None
+    return int(round(v * 1000.0))
+
+
+def command_to_can(cmd: Command, req: int) -> list[CanCommand]:
+    """The CAN frames standing for a line command. ``TEST k=v ...`` becomes one SET per parameter, then TEST."""
+    n = "VER" if cmd.name == "ID" else cmd.name
+    a = cmd.args
+    if n == "TEST":
+        out = [CanCommand(OP_SET, req, int(round(float(v) * TEST_PARAMS[k][1])), TEST_PARAMS[k][0])
+               for k, v in cmd.kwargs if k in TEST_PARAMS]
+        unknown = [k for k, _ in cmd.kwargs if k not in TEST_PARAMS]
+        if unknown:
+            raise CodecError(ErrorCode.BAD_ARGUMENT, f"unknown test parameter {unknown[0]!r}")
+        return out + [CanCommand(COMMAND_NAMES["TEST"].opcode, req)]
+    if n == "CAL":
+        if not a:
+            return [CanCommand(COMMAND_NAMES["CAL"].opcode, req)]
+        if a[0].upper() == "REF" and len(a) == 3:
+            return [CanCommand(OP_CAL_REF, req, _milli(a[2], "force_n"), int(a[1]))]
+        if a[0].upper() == "RESET":
+            return [CanCommand(COMMAND_NAMES["CAL"].opcode, req, 0, 1)]
+        if len(a) == 2:
+            return [CanCommand(OP_CAL_SET, req, _milli(a[1], "gain"), int(a[0]))]
+        raise CodecError(ErrorCode.BAD_ARGUMENT, "CAL takes: nothing | taxel gain | REF taxel force_n | RESET")
+    spec = COMMAND_NAMES.get(n)
+    if spec is None:
+        raise CodecError(ErrorCode.UNKNOWN_COMMAND, f"no CAN binding for {cmd.name!r}")
+    op = spec.opcode
+    if n == "OPEN":
+        return [CanCommand(op, req, 0, _milli(a[0], "speed") // 100 if a else 0)]
+    if n == "CLOSE":
+        return [CanCommand(op, req, _milli(a[0], "force") if a else 0)]
+    if n == "POS":
+        return [CanCommand(op, req, _milli(a[0], "opening"), _milli(a[1], "speed") // 100 if len(a) > 1 else 0)]
+    if n in ("VEL", "FORCE"):
+        return [CanCommand(op, req, _milli(a[0], "value") if a else 0)]
+    if n in SETTINGS:
+        if not a:
+            return [CanCommand(op, req)]
+        if n == "CRC":
+            return [CanCommand(op, req, int(a[0].upper() == "REQUIRE"), 1)]
+        return [CanCommand(op, req, int(round(float(a[0]) * SETTINGS[n][1])), 1)]
+    return [CanCommand(op, req)]
+
+
+def can_to_command(cc: CanCommand) -> Command:
+    """The line command a CAN command frame stands for (the device runs one set of handlers for both bindings).
+    A SET of a test parameter is ``TEST SET k=v``; a GET is ``TEST ? k=``."""
+    def milli(v: int) -> str:
+        return f"{v / 1000.0:g}"
+    if cc.op in (OP_SET, OP_GET):
+        name = PARAM_IDS.get(cc.a1)
+        if name is None:
+            raise CodecError(ErrorCode.BAD_ARGUMENT, f"unknown parameter id {cc.a1}")
+        if name in TEST_PARAMS:
+            if cc.op == OP_GET:
+                return Command("TEST", ("?",), ((name, ""),))
+            return Command("TEST", ("SET",), ((name, f"{cc.a0 / TEST_PARAMS[name][1]:g}"),))
+        if cc.op == OP_GET:
+            return Command(name)
+        if name == "CRC":
+            return Command(name, ("REQUIRE" if cc.a0 else "OPTIONAL",))
+        return Command(name, (f"{cc.a0 / SETTINGS[name][1]:g}",))
+    if cc.op == OP_CAL_SET:
+        return Command("CAL", (str(cc.a1), milli(cc.a0)))
+    if cc.op == OP_CAL_REF:
+        return Command("CAL", ("REF", str(cc.a1), milli(cc.a0)))
+    spec = OPCODES.get(cc.op)
+    if spec is None:
+        raise CodecError(ErrorCode.UNKNOWN_COMMAND, f"unknown opcode 0x{cc.op:02X}")
+    n = spec.name
+    if n == "OPEN":
+        return Command(n, (milli(cc.a1 * 100),) if cc.a1 else ())
+    if n == "CLOSE":
+        return Command(n, (milli(cc.a0),) if cc.a0 else ())
+    if n == "POS":
+        return Command(n, (milli(cc.a0),) + ((milli(cc.a1 * 100),) if cc.a1 else ()))
+    if n in ("VEL", "FORCE"):
+        return Command(n, (milli(cc.a0),))
+    if n == "CAL" and cc.a1 == 1:
+        return Command(n, ("RESET",))
+    if n in SETTINGS:  # a1 = 1: set to a0 (scaled integer), a1 = 0: query
+        if not cc.a1:
+            return Command(n)
+        if n == "CRC":
+            return Command(n, ("REQUIRE" if cc.a0 else "OPTIONAL",))
+        return Command(n, (f"{cc.a0 / SETTINGS[n][1]:g}",))
+    return Command(n)
+
+
+def can_event_to_event(ev: CanEvent) -> Event:
+    """The line form of a CAN event, so a driver handles one kind of event whatever the link."""
+    if ev.kind == EV_PHASE:
+        phase = TEST_PHASES[ev.code] if ev.code < len(TEST_PHASES) else f"P{ev.code}"
+        return Event("TEST", (phase,))
+    if ev.kind == EV_TEST_DONE:
+        result = TEST_RESULTS[ev.code] if ev.code < len(TEST_RESULTS) else f"R{ev.code}"
+        contact = f"{ev.contact_opening_100um / 10.0:.1f}" if ev.contact_opening_100um else "nan"
+        return Event("TEST", ("DONE",), (("result", result), ("force_n", f"{ev.force_mn / 1000.0:.3f}"),
+                                         ("deform_mm", f"{ev.deform_um / 1000.0:.3f}"), ("contact_mm", contact)))
+    return Event("FAULT", (f"E{ev.code}",))
