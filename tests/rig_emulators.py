@@ -140,3 +140,19 @@ class SpiEmulator(DeviceEmulator):
         if chip_select != 1:
             return b""
         return bytes(b ^ 0xFF for b in mosi)
+
+
+def rig_dict(name: str = "t", **devices: dict[str, Any]) -> dict[str, Any]:
+    """A rig (as a parsed dict) with these test devices; the plugin module is this one."""
+    return {"name": name, "plugins": ["rig_emulators"], "devices": devices}
+
+
+def wait_inbound(rig: Any, device: str, timeout_s: float = 5.0) -> None:
+    """Manual rigs: wait until the I/O thread has queued what a host sent (so the pick-up step is known)."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while not rig.slots[device].endpoint.inbound:
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"nothing from the host reached {device} within {timeout_s} s")
+        time.sleep(0.001)
