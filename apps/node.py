@@ -5,6 +5,10 @@ commands arriving on ``.../cmd/<name>``, publishes health as diagnostic_msgs/Dia
 liveliness token on ``touchstack/<rig>/<device>`` and answers ``.../info`` with device info, streams, commands,
 health and the message definitions of every type it uses.
 
+A driver that delivers a second kind of frame exposes it as an attribute holding another family's interface (the
+Teensy gripper's ``gripper.tactile`` is a TactileArray); the node serves such companions on the same device's keys,
+with their own streams and commands, one read thread each. Their lifecycle follows the device's.
+
 Bad input from a device never stops the node: timeouts and protocol errors are counted (by the driver) and reading
 goes on; a disconnect closes the driver and reopens it with back-off, counted in ``reconnects``.
 Commands run on one worker thread, one at a time, concurrently with the read loop; drivers' command methods must be
@@ -26,10 +30,11 @@ from typing import Any
 import zenoh
 
 from touchstack.drivers.base import Device, State
-from touchstack.drivers.errors import DeviceTimeout, DisconnectedError, TouchstackError
+from touchstack.drivers.errors import DeviceTimeout, DisconnectedError, LifecycleError, TouchstackError
+from touchstack.drivers.interfaces import Streaming
 
 from . import bus, messages
-from .mapping import DIAGNOSTICS, CommandSpec, Context, mapping_for
+from .mapping import DIAGNOSTICS, MAPPINGS, CommandSpec, Context, FamilyMapping, StreamSpec, mapping_for
 
 log = logging.getLogger(__name__)
 
@@ -47,6 +52,9 @@ class DeviceNode:
         self.device = device
         self.mapping = mapping_for(device)
         self.family: str = getattr(device, "family")
+        #: (streaming interface, its family mapping): the device first, then its companions
+        self.sources: list[tuple[Any, FamilyMapping]] = [(device, self.mapping)] + [
+            (c, mapping_for(c)) for c in companions(device)]
         self.health_period_s = health_period_s
         self.read_timeout_s = read_timeout_s
         self.reconnect_delay_s = reconnect_delay_s
@@ -62,7 +70,12 @@ class DeviceNode:
         self._entities: list[Any] = []
         self._publishers: dict[str, bus.StreamPublisher] = {}
         self._health: bus.StreamPublisher | None = None
-        self._command_specs: dict[str, CommandSpec] = {c.name: c for c in self.mapping.commands}
+        self._command_specs: dict[str, tuple[CommandSpec, Any]] = {}
+        for src, mp in self.sources:
+            for c in mp.commands:
+                self._command_specs.setdefault(c.name, (c, src))
+        self._reconnect_lock = threading.Lock()
+        self._generation = 0
         self._ctx = Context(device=name)
         self._description: dict[str, Any] = {}
 
@@ -70,7 +83,9 @@ class DeviceNode:
     def start(self) -> None:
         """Open, configure and start the driver, then declare everything on the bus and start serving."""
         self._bring_up()
-        for spec in self.mapping.streams(self.device, self.name):
+        for spec in self.stream_specs():
+            if spec.name in self._publishers or spec.name in ("health", "info", "cmd"):
+                raise TypeError(f"{self.device.type_name}: stream name {spec.name!r} used twice or reserved")
             self._publishers[spec.name] = bus.StreamPublisher(
                 self.session, bus.stream_key(self.rig, self.name, spec.name), spec.typename)
         self._health = bus.StreamPublisher(self.session, bus.stream_key(self.rig, self.name, "health"), DIAGNOSTICS)
@@ -81,7 +96,10 @@ class DeviceNode:
             self.session.declare_queryable(bus.info_key(self.rig, self.name), self._answer_info),
             self.session.liveliness().declare_token(self.key),
         ]
-        for target, tname in ((self._read_loop, "read"), (self._command_loop, "cmd"), (self._health_loop, "health")):
+        loops: list[tuple[Any, str]] = [((lambda s=src, mp=mp: self._read_loop(s, mp)), f"read-{src.name}")
+                                        for src, mp in self.sources]
+        loops += [(self._command_loop, "cmd"), (self._health_loop, "health")]
+        for target, tname in loops:
             t = threading.Thread(target=target, name=f"{self.name}-{tname}", daemon=True)
             t.start()
             self._threads.append(t)
@@ -126,51 +144,60 @@ class DeviceNode:
             raise
         info = self.device.info()
         self._ctx = Context(device=self.name, serial=info.serial)
-        self._description = self.mapping.describe(self.device)
+        self._description = {}
+        for src, mp in self.sources:
+            self._description.update(mp.describe(src))
 
     # -- streaming -------------------------------------------------------------------------------------------------
-    def _read_loop(self) -> None:
+    def _read_loop(self, source: Any, mapping: FamilyMapping) -> None:
         delay = self.reconnect_delay_s
         while not self._stop.is_set():
+            generation = self._generation
             try:
-                frame = self.device.read_frame(timeout_s=self.read_timeout_s)  # type: ignore[attr-defined]
+                frame = source.read_frame(timeout_s=self.read_timeout_s)
             except DeviceTimeout:
                 continue
             except DisconnectedError as e:
                 self._note(f"disconnected: {e}")
-                if self._reconnect(delay):
-                    delay = self.reconnect_delay_s
-                else:
-                    delay = min(delay * 2, self.max_reconnect_delay_s)
+                ok = self._reconnect(delay, generation)
+                delay = self.reconnect_delay_s if ok else min(delay * 2, self.max_reconnect_delay_s)
+                continue
+            except LifecycleError:  # another read loop is reconnecting the device
+                self._stop.wait(self.reconnect_delay_s)
                 continue
             except TouchstackError as e:  # protocol/CRC/device errors: counted by the driver, reading goes on
                 self.counters["read_errors"] += 1
                 self._note(f"{type(e).__name__}: {e}")
                 continue
             try:
-                self.publish_frame(frame)
+                self.publish_frame(frame, mapping)
             except Exception as e:  # a conversion bug must not stop the stream; it is counted and reported
                 self.counters["node_errors"] += 1
                 self._note(f"cannot publish frame: {type(e).__name__}: {e}")
                 log.exception("%s: cannot publish frame", self.name)
 
-    def publish_frame(self, frame: Any) -> None:
+    def publish_frame(self, frame: Any, mapping: FamilyMapping | None = None) -> None:
         self.last_device_time_s = frame.device_time_s
-        for stream, typename, msg in self.mapping.convert(frame, self._ctx):
+        for stream, typename, msg in (mapping or self.mapping).convert(frame, self._ctx):
             pub = self._publishers[stream]
             pub.put(messages.encode(msg, typename), frame.device_time_s)
             self.counters["published"] += 1
 
-    def _reconnect(self, delay_s: float) -> bool:
+    def _reconnect(self, delay_s: float, generation: int) -> bool:
+        """Close and reopen the device, once per disconnect however many read loops saw it."""
         if self._stop.wait(delay_s):
             return False
-        try:
-            self._bring_up()
-        except TouchstackError as e:
-            self._note(f"reconnect failed: {e}")
-            return False
-        self.counters["reconnects"] += 1
-        return True
+        with self._reconnect_lock:
+            if generation != self._generation:
+                return True  # another loop already brought it back
+            try:
+                self._bring_up()
+            except TouchstackError as e:
+                self._note(f"reconnect failed: {e}")
+                return False
+            self._generation += 1
+            self.counters["reconnects"] += 1
+            return True
 
     def _note(self, text: str) -> None:
         self.last_error = text
@@ -202,26 +229,27 @@ class DeviceNode:
     def execute(self, name: str, payload: bytes, typename: str | None = None) -> str:
         """Decode and run one command; returns the reply text, raises on an unknown command, bad payload, or the
         driver's refusal (e.g. SafetyLimitError)."""
-        spec = self._command_specs.get(name)
-        if spec is None:
-            raise KeyError(f"unknown command {name!r}; {self.family} accepts: "
+        found = self._command_specs.get(name)
+        if found is None:
+            raise KeyError(f"unknown command {name!r}; {self.device.type_name} accepts: "
                            f"{', '.join(self._command_specs) or 'no commands'}")
+        spec, target = found
         if typename is not None and typename != spec.typename:
             raise TypeError(f"payload type {typename} does not match {spec.typename}")
         msg = messages.decode(payload or messages.encode(messages.make(spec.typename), spec.typename), spec.typename)
         self.device.require_running(f"execute {name}")
         self.counters["commands"] += 1
-        return spec.run(self.device, msg)
+        return spec.run(target, msg)
 
     # -- info and health -------------------------------------------------------------------------------------------
     def describe(self) -> dict[str, Any]:
         info = asdict(self.device.info())
         streams = [{"name": s.name, "key": bus.stream_key(self.rig, self.name, s.name), "type": s.typename,
-                    "doc": s.doc} for s in self.mapping.streams(self.device, self.name)]
+                    "doc": s.doc} for s in self.stream_specs()]
         streams.append({"name": "health", "key": bus.stream_key(self.rig, self.name, "health"), "type": DIAGNOSTICS,
                         "doc": "driver and node counters, 1 Hz"})
         commands = [{"name": c.name, "key": bus.cmd_key(self.rig, self.name, c.name), "type": c.typename,
-                     "doc": c.doc} for c in self.mapping.commands]
+                     "doc": c.doc} for c, _ in self._command_specs.values()]
         types = sorted({s["type"] for s in streams} | {c["type"] for c in commands})
         return {
             "rig": self.rig, "device": self.name, "type": self.device.type_name, "family": self.family,
@@ -232,6 +260,9 @@ class DeviceNode:
             "message_definitions": {t: messages.message_definition(t) for t in types},
             **self._description,
         }
+
+    def stream_specs(self) -> list[StreamSpec]:
+        return [spec for src, mp in self.sources for spec in mp.streams(src, self.name)]
 
     def _answer_info(self, query: zenoh.Query) -> None:
         try:
@@ -263,3 +294,11 @@ class DeviceNode:
             except Exception:
                 log.exception("%s: cannot publish health", self.name)
 
+
+def companions(device: Device[Any]) -> list[Streaming[Any, Any]]:
+    """Streaming interfaces of other families that a driver exposes as attributes (e.g. ``gripper.tactile``)."""
+    found = []
+    for value in vars(device).values():
+        if isinstance(value, Streaming) and value is not device and getattr(value, "family", "") in MAPPINGS:
+            found.append(value)
+    return found
