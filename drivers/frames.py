@@ -115,7 +115,7 @@ class FingertipFrame(Frame):
 
     Physical units next to raw counts. ``pac_pa`` holds every AC-pressure sample of the frame with its own time in
     ``pac_time_s`` (device time). Missing samples (parity error, sensor silent) are NaN in the physical arrays and -1
-    in the raw ones; they are never decoded as data.
+    in the raw ones; they are never decoded as data. ``channel_time_s`` holds the sample times of the other channels.
     """
 
     sensor: int
@@ -131,6 +131,8 @@ class FingertipFrame(Frame):
     raw_tac: int
     raw_electrodes: IntArray
     missing: int = 0
+    #: device time of the other channels' samples ("pdc", "tdc", "tac": one each; "electrodes": one per electrode)
+    channel_time_s: dict[str, FloatArray] = field(default_factory=dict)
 
 
 # --- cameras ----------------------------------------------------------------------------------------------------

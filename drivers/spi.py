@@ -1,0 +1,349 @@
+"""SPI masters: one interface with batched transfers and chip selects, modelled on the Total Phase Cheetah's batch
+mode (``ch_spi_queue_ss`` / ``ch_spi_queue_byte`` / ``ch_spi_queue_delay_ns`` / ``ch_spi_batch_shift``).
+
+A driver builds an :class:`SpiBatch` — chip-select changes, bytes to shift, delays — and hands it to a transport,
+which shifts it as one unit and returns the MISO bytes, one for every MOSI byte, in order. Backends, chosen by the
+port string (``ports.py``):
+
+=====================================  ======================================================================
+``cheetah:N``                          Total Phase Cheetah adapter N (``cheetah_py`` from Total Phase, lazy)
+``spidev:B`` / ``spidev:B.D0,D1,..``   Linux spidev bus B; chip-select bit k is device Dk (default D0..D2)
+``spi+tcp://host:port``                an emulator's SPI transaction link (``txlink.py``)
+=====================================  ======================================================================
+
+Chip-select masks are bit masks as on the Cheetah (SS[2:0]; 0 = none asserted). A Cheetah asserts several lines at
+once; spidev asserts one device node per transfer, so a multi-bit select there shifts the same bytes to each selected
+device in turn (MISO from the lowest one).
+"""
+
+from __future__ import annotations
+
+import abc
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Any
+
+from .errors import ConfigError, DisconnectedError, MissingDependencyError
+from .ports import parse_port
+
+
+@dataclass(frozen=True)
+class SpiSegment:
+    """Bytes shifted while one chip-select mask is asserted. ``offset`` is where its MISO bytes start in the batch
+    result; ``start_s`` when its first clock edge happens, relative to the batch start, at the transport's bit rate
+    (the Cheetah executes queued delays in hardware, so this is the timeline the device sees)."""
+
+    select: int
+    mosi: bytes
+    offset: int
+    start_s: float
+
+
+class SpiBatch:
+    """A queue of chip selects, shifts and delays, shifted as one unit."""
+
+    def __init__(self) -> None:
+        self._ops: list[tuple[str, int, bytes]] = []
+        self._length = 0
+
+    def select(self, mask: int) -> None:
+        """Assert the chip selects in ``mask`` (0 deasserts all)."""
+        if not 0 <= mask < 256:
+            raise ValueError(f"chip-select mask must be 0..255, got {mask}")
+        self._ops.append(("ss", mask, b""))
+
+    def shift(self, data: bytes | Sequence[int]) -> slice:
+        """Queue bytes to shift out; returns where their MISO bytes sit in the batch result."""
+        b = bytes(data)
+        start = self._length
+        self._ops.append(("shift", 0, b))
+        self._length += len(b)
+        return slice(start, self._length)
+
+    def shift_byte(self, value: int, count: int = 1) -> slice:
+        return self.shift(bytes([value & 0xFF]) * count)
+
+    def delay_ns(self, ns: int) -> None:
+        if ns < 0:
+            raise ValueError(f"delay must be ≥ 0 ns, got {ns}")
+        if ns:
+            self._ops.append(("delay", int(ns), b""))
+
+    def __len__(self) -> int:
+        """Bytes shifted (= MISO bytes returned)."""
+        return self._length
+
+    @property
+    def ops(self) -> tuple[tuple[str, int, bytes], ...]:
+        return tuple(self._ops)
+
+    def duration_s(self, bit_rate_hz: float) -> float:
+        return self._walk(bit_rate_hz)[1]
+
+    def segments(self, bit_rate_hz: float) -> list[SpiSegment]:
+        return self._walk(bit_rate_hz)[0]
+
+    def _walk(self, bit_rate_hz: float) -> tuple[list[SpiSegment], float]:
+        byte_s = 8.0 / bit_rate_hz
+        t = 0.0
+        mask = 0
+        offset = 0
+        out: list[SpiSegment] = []
+        pending: list[bytes] = []
+        start = 0.0
+        seg_offset = 0
+
+        def flush() -> None:
+            if pending:
+                out.append(SpiSegment(mask, b"".join(pending), seg_offset, start))
+                pending.clear()
+
+        for kind, value, data in self._ops:
+            if kind == "ss":
+                if value != mask:
+                    flush()
+                    mask = value
+                    t += byte_s  # a chip-select change costs about one byte time on the Cheetah
+            elif kind == "delay":
+                t += value * 1e-9
+            else:
+                if not data:
+                    continue
+                if not pending:
+                    start, seg_offset = t, offset
+                pending.append(data)
+                t += len(data) * byte_s
+                offset += len(data)
+        flush()
+        return out, t
+
+
+class SpiTransport(abc.ABC):
+    """An SPI master (mode 0, MSB first unless the backend says otherwise)."""
+
+    #: number of chip-select lines (bits of a select mask)
+    chip_selects: int = 3
+
+    def __init__(self, port: str, bit_rate_hz: int) -> None:
+        self.port = port
+        self.bit_rate_hz = bit_rate_hz
+
+    @abc.abstractmethod
+    def shift(self, batch: SpiBatch) -> bytes:
+        """Shift the batch; return one MISO byte per MOSI byte. Raises DisconnectedError when the master is gone."""
+
+    def close(self) -> None:
+        """Release the adapter."""
+
+    def __enter__(self) -> SpiTransport:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+def _segments_in_order(batch: SpiBatch) -> Iterator[tuple[str, int, bytes]]:
+    """Ops with consecutive shifts merged (one SPI transfer each), selects and delays kept in order."""
+    merged: list[bytes] = []
+    for kind, value, data in batch.ops:
+        if kind == "shift":
+            merged.append(data)
+            continue
+        if merged:
+            yield "shift", 0, b"".join(merged)
+            merged = []
+        yield kind, value, data
+    if merged:
+        yield "shift", 0, b"".join(merged)
+
+
+def _sleep_ns(ns: int) -> None:
+    """Delays of tens of µs: sleep would overshoot by a scheduler tick, so spin on the monotonic clock."""
+    end = time.perf_counter_ns() + ns
+    while time.perf_counter_ns() < end:
+        pass
+
+
+# --- Linux spidev -----------------------------------------------------------------------------------------------
+
+class SpidevTransport(SpiTransport):
+    """Linux ``/dev/spidevB.D`` through the ``spidev`` package. Chip-select bit k is the k-th listed device."""
+
+    def __init__(self, port: str, bit_rate_hz: int, *, mode: int = 0) -> None:
+        super().__init__(port, bit_rate_hz)
+        spec = parse_port(port)
+        bus_s, _, devs = spec.target.partition(".")
+        try:
+            self.bus = int(bus_s)
+            self.devices = [int(d) for d in devs.split(",")] if devs else [0, 1, 2]
+        except ValueError:
+            raise ConfigError("spidev ports are spidev:BUS or spidev:BUS.DEV[,DEV...]", key="port",
+                              value=port) from None
+        self.chip_selects = len(self.devices)
+        try:
+            import spidev
+        except ImportError as e:
+            raise MissingDependencyError("spidev", f"SPI port {port}") from e
+        self._spi: dict[int, Any] = {}
+        for d in self.devices:
+            dev = spidev.SpiDev()
+            try:
+                dev.open(self.bus, d)
+            except OSError as e:
+                self.close()
+                raise DisconnectedError(f"cannot open /dev/spidev{self.bus}.{d}: {e}. Is the SPI overlay enabled "
+                                        "and are you in group spi?") from e
+            dev.mode = mode
+            dev.max_speed_hz = bit_rate_hz
+            dev.bits_per_word = 8
+            self._spi[d] = dev
+
+    def shift(self, batch: SpiBatch) -> bytes:
+        out = bytearray()
+        mask = 0
+        for kind, value, data in _segments_in_order(batch):
+            if kind == "ss":
+                mask = value
+            elif kind == "delay":
+                _sleep_ns(value)
+            elif mask == 0:
+                out += b"\xff" * len(data)  # clocked with nothing selected: MISO floats high
+            else:
+                first: list[int] | None = None
+                for bit, d in enumerate(self.devices):
+                    if mask & (1 << bit):
+                        try:
+                            got = self._spi[d].xfer2(list(data), self.bit_rate_hz)
+                        except OSError as e:
+                            raise DisconnectedError(f"spidev{self.bus}.{d}: transfer failed: {e}") from e
+                        first = got if first is None else first
+                out += bytes(first) if first is not None else b"\xff" * len(data)
+        return bytes(out)
+
+    def close(self) -> None:
+        for dev in getattr(self, "_spi", {}).values():
+            dev.close()
+        self._spi = {}
+
+
+# --- Total Phase Cheetah ----------------------------------------------------------------------------------------
+
+class CheetahLibraryMissing(MissingDependencyError):
+    def __init__(self, port: str) -> None:
+        ImportError.__init__(self, f"SPI port {port} needs Total Phase's Cheetah Python API (module 'cheetah_py' "
+                                   "and its cheetah.so/.dll). It is not on PyPI: download the Cheetah Software API "
+                                   "from Total Phase and put its python/ folder on PYTHONPATH.")
+        self.package = "cheetah_py"
+
+
+class CheetahTransport(SpiTransport):
+    """A Total Phase Cheetah USB-SPI adapter; batches map 1:1 onto its queue and ``ch_spi_batch_shift``."""
+
+    def __init__(self, port: str, bit_rate_hz: int, *, mode: int = 0) -> None:
+        super().__init__(port, bit_rate_hz)
+        try:
+            import cheetah_py as ch
+        except ImportError as e:
+            raise CheetahLibraryMissing(port) from e
+        self._ch = ch
+        spec = parse_port(port)
+        try:
+            index = int(spec.target or 0)
+        except ValueError:
+            raise ConfigError("Cheetah ports are cheetah:N (N = port number)", key="port", value=port) from None
+        handle = ch.ch_open(index)
+        if handle <= 0:
+            raise DisconnectedError(f"cannot open Cheetah {index}: {ch.ch_status_string(handle)}. Is it plugged in "
+                                    "and not held by another program?")
+        self._h = handle
+        ch.ch_spi_configure(handle, mode >> 1, mode & 1, ch.CH_SPI_BITORDER_MSB, 0x0)
+        ch.ch_target_power(handle, ch.CH_TARGET_POWER_ON)
+        ch.ch_sleep_ms(100)
+        self.bit_rate_hz = int(ch.ch_spi_bitrate(handle, bit_rate_hz // 1000)) * 1000
+        ch.ch_spi_queue_clear(handle)
+        ch.ch_spi_queue_oe(handle, 1)
+
+    def shift(self, batch: SpiBatch) -> bytes:
+        ch, h = self._ch, self._h
+        ch.ch_spi_queue_clear(h)
+        ch.ch_spi_queue_oe(h, 1)
+        for kind, value, data in batch.ops:
+            if kind == "ss":
+                ch.ch_spi_queue_ss(h, value)
+            elif kind == "delay":
+                ch.ch_spi_queue_delay_ns(h, value)
+            else:
+                ch.ch_spi_queue_array(h, ch.array_u08(list(data)))
+        count, data_in = ch.ch_spi_batch_shift(h, len(batch))
+        if count < 0:
+            raise DisconnectedError(f"Cheetah batch shift failed: {ch.ch_status_string(count)}")
+        return bytes(data_in[:count])
+
+    def close(self) -> None:
+        h = getattr(self, "_h", 0)
+        if h > 0:
+            self._ch.ch_spi_queue_oe(h, 0)
+            self._ch.ch_close(h)
+            self._h = 0
+
+
+# --- the emulator link ------------------------------------------------------------------------------------------
+
+class LinkTransport(SpiTransport):
+    """An emulated rig's SPI transaction link (``spi+tcp://``): each chip-select segment is one ``TxLink.spi`` shift.
+
+    Queued delays are not sent: the link has no way to carry them, and the rig answers each shift at a later step
+    of its simulation clock, which is always longer than the delays a BioTac needs. A shift that gets no reply
+    (dropped on the link) reads as MISO floating high (0xFF) and the batch goes on, as on a real bus where a sensor
+    stopped answering; ``lost_shifts`` counts them. Two lost shifts in a row raise DeviceTimeout (link stalled).
+    """
+
+    def __init__(self, port: str, bit_rate_hz: int, *, timeout_s: float = 0.5) -> None:
+        super().__init__(port, bit_rate_hz)
+        from .txlink import TxLink
+
+        self._link = TxLink(port, timeout_s=timeout_s).open()
+        self.lost_shifts = 0
+
+    def shift(self, batch: SpiBatch) -> bytes:
+        from .errors import DeviceTimeout
+
+        out = bytearray()
+        mask = 0
+        lost_in_row = 0
+        for kind, value, data in _segments_in_order(batch):
+            if kind == "ss":
+                mask = value
+            elif kind == "shift":
+                if mask == 0:
+                    out += b"\xff" * len(data)
+                    continue
+                try:
+                    out += self._link.spi(data, mask)
+                    lost_in_row = 0
+                except DeviceTimeout:
+                    self.lost_shifts += 1
+                    lost_in_row += 1
+                    if lost_in_row >= 2:
+                        raise
+                    out += b"\xff" * len(data)
+        return bytes(out)
+
+    def close(self) -> None:
+        self._link.close()
+
+
+def open_spi(port: str, *, bit_rate_hz: int, mode: int = 0) -> SpiTransport:
+    """The SPI master a port string names (see the module doc)."""
+    spec = parse_port(port)
+    if spec.scheme == "cheetah":
+        return CheetahTransport(port, bit_rate_hz, mode=mode)
+    if spec.scheme == "spidev":
+        return SpidevTransport(port, bit_rate_hz, mode=mode)
+    if spec.scheme == "spi+tcp":
+        return LinkTransport(port, bit_rate_hz)
+    raise ConfigError("not an SPI port", key="port", value=port,
+                      allowed="cheetah:N, spidev:BUS[.DEV,...], spi+tcp://host:port")

@@ -1,0 +1,317 @@
+"""Emulated SynTouch BioTacs on one SPI adapter: the SPI slave of each sensor (parity, error words, the 50 µs sampling
+delay, property answers) and two signal sources.
+
+* ``source = "physics"`` (default): :class:`~touchstack.emulators.biotac_physics.PhysicsSource` turns the contacts on
+  each BioTac's pad in the rig's scene into fluid pressure, vibration, electrode impedances and core temperature.
+* ``source = "replay:<npz file>:<trial>"``: :class:`ReplaySource` plays a ``biotac_penn`` recording. Each sensor hands
+  out its recorded samples channel by channel in recorded order (the n-th PAC command gets the n-th recorded PAC
+  sample, the n-th E5 command the n-th recorded E5 value), so a host sampling with the default sequence receives the
+  recording value for value, whatever the link's timing. Sensor k plays ``finger_k``; at the end it starts over.
+
+Protocol (protocols/biotac.md): sensors see a chip-select mask per SPI shift (0x07 = all, a command broadcast).
+Each sensor works in 16-bit words: a sample command ``1SSSSSSP`` starts a conversion; the next word clocked out of
+that sensor carries the result, or an error word (0xA5xx) when the command had bad parity (A545), named no channel
+(A558), was not a command (A53F), came too soon after the previous word (A52E), or when the read came less than 50 µs
+after the command (A52D). ``0x61, id`` starts a property answer, clocked out one byte per byte (text up to '\\0').
+Sensors not fitted, or silenced by a fault, leave MISO floating high (0xFF).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from touchstack.drivers.biotac import codec as bt
+
+from .device import DeviceEmulator, EmulatorContext, TransactionChannel
+from .registry import register_emulator
+
+_EPS_S = 1e-9
+_IDLE = 0xFF
+
+
+class SignalSource(Protocol):
+    def sample(self, sensor: int, channel: int, t_s: float) -> int:
+        """Raw 12-bit count of ``channel`` on ``sensor`` for a conversion started at ``t_s``."""
+        ...
+
+    def step(self, t_s: float) -> None:
+        """Advance to simulation time ``t_s`` (after a physics step)."""
+        ...
+
+
+# --- replay ---------------------------------------------------------------------------------------------------
+
+class ReplaySource:
+    """Recorded counts from a biotac_penn npz trial, handed out per channel in recorded order."""
+
+    FINGERS = ("finger_0", "finger_1")
+
+    def __init__(self, path: str | Path, trial: str) -> None:
+        p = Path(path)
+        if not p.exists():
+            raise FileNotFoundError(f"BioTac replay: no file {p}; expected a biotac_penn .npz "
+                                    "(see shared/data/README.md)")
+        with np.load(p) as z:
+            trials = sorted({k.split("__")[0] for k in z.files})
+            if trial not in trials:
+                raise KeyError(f"BioTac replay: trial {trial!r} not in {p.name}; trials: {', '.join(trials)}")
+            self.streams: list[dict[int, np.ndarray]] = []
+            for finger in self.FINGERS:
+                pre = f"{trial}__{finger}__"
+                st: dict[int, np.ndarray] = {
+                    bt.Channel.PAC: z[pre + "pac"].astype(np.int64).ravel(),
+                    bt.Channel.PDC: z[pre + "pdc"].astype(np.int64),
+                    bt.Channel.TAC: z[pre + "tac"].astype(np.int64),
+                    bt.Channel.TDC: z[pre + "tdc"].astype(np.int64),
+                }
+                el = z[pre + "electrodes"].astype(np.int64)
+                for i in range(el.shape[1]):
+                    st[bt.electrode_channel(i)] = el[:, i].copy()
+                self.streams.append(st)
+        self.path = p
+        self.trial = trial
+        self.frames = len(self.streams[0][bt.Channel.PDC])
+        self._next: list[dict[int, int]] = [dict.fromkeys(s, 0) for s in self.streams]
+        self.wraps = 0
+
+    def sample(self, sensor: int, channel: int, t_s: float) -> int:
+        if sensor >= len(self.streams):
+            return bt.FULL_SCALE // 2
+        data = self.streams[sensor].get(channel)
+        if data is None:  # a channel the recording lacks (HAL, E20+): mid-scale
+            return bt.FULL_SCALE // 2
+        i = self._next[sensor][channel]
+        if i >= len(data):
+            i = 0
+            self.wraps += 1
+        self._next[sensor][channel] = i + 1
+        return int(data[i])
+
+    def step(self, t_s: float) -> None:
+        pass
+
+
+def parse_source(spec: str) -> tuple[str, str, str]:
+    """``physics`` | ``replay:<npz>:<trial>`` → (kind, path, trial)."""
+    if spec == "physics":
+        return "physics", "", ""
+    kind, sep, rest = spec.partition(":")
+    if kind == "replay" and sep:
+        path, sep2, trial = rest.rpartition(":")
+        if sep2 and path and trial:
+            return "replay", path, trial
+    raise ValueError(f"BioTac source {spec!r} not understood; use 'physics' or 'replay:<npz file>:<trial>' "
+                     "(e.g. replay:/work/shared/data/biotac_penn/cork.npz:cork_pdc100_1cm_01)")
+
+
+# --- the SPI slave of one sensor ----------------------------------------------------------------------------------
+
+@dataclass
+class SlaveCounts:
+    samples: int = 0
+    parity_errors: int = 0  # commands received with bad parity
+    error_words: int = 0  # error words sent
+    injected: int = 0  # responses corrupted by the emulator's own fault options
+
+
+@dataclass
+class SensorSlave:
+    index: int
+    properties: dict[int, bytes]
+    source: SignalSource
+    channels: frozenset[int]
+    rng: np.random.Generator
+    parity_fault_rate: float = 0.0  # probability a data word leaves with a flipped bit
+    error_word_rate: float = 0.0  # probability a read answers A545 instead of data
+    silent_after_s: float | None = None  # stops answering (MISO floats) from this time on
+    counts: SlaveCounts = field(default_factory=SlaveCounts)
+    _out: bytes = b"\x01\x01"  # the word the next read shifts out
+    _pending: tuple[int, float] | None = None  # (channel, command end time) of a conversion in progress
+    _last_word_end_s: float = -1.0
+    _last_data: bytes | None = None
+    _prop: bytearray | None = None  # property answer being clocked out
+
+    def silent(self, t_s: float) -> bool:
+        return self.silent_after_s is not None and t_s >= self.silent_after_s
+
+    def shift(self, mosi: bytes, t_s: float, byte_s: float) -> bytes:
+        """This sensor is selected for ``mosi`` starting at ``t_s``; returns what it drives on MISO."""
+        if self.silent(t_s):
+            return bytes([_IDLE]) * len(mosi)
+        out = bytearray()
+        i, t = 0, t_s
+        while i < len(mosi):
+            if self._prop is not None and mosi[i] != 0x00:
+                self._prop = None  # a new command ends a property answer the host stopped reading
+            if self._prop is not None:
+                out.append(self._prop.pop(0) if self._prop else _IDLE)
+                if not self._prop:
+                    self._prop = None
+                i += 1
+                t += byte_s
+                continue
+            if i + 1 >= len(mosi):  # half a word: the sensor's shift register waits for 16 clocks
+                out.append(_IDLE)
+                break
+            out += self._word(mosi[i], mosi[i + 1], t, t + 2 * byte_s)
+            i += 2
+            t += 2 * byte_s
+        return bytes(out)
+
+    def _respond(self, t_s: float) -> bytes:
+        if self._pending is not None:
+            channel, t_cmd = self._pending
+            self._pending = None
+            if t_s - t_cmd < bt.AFTER_SAMPLE_DELAY_S - _EPS_S:
+                self._out = self._error(bt.ERR_INSUFFICIENT_SAMPLING_DELAY)
+            else:
+                value = self.source.sample(self.index, channel, t_cmd)
+                self.counts.samples += 1
+                word = bt.encode_word(int(np.clip(value, 0, bt.FULL_SCALE)))
+                self._last_data = word
+                if self.error_word_rate and self.rng.random() < self.error_word_rate:
+                    self.counts.injected += 1
+                    word = self._error(bt.ERR_PARITY)
+                elif self.parity_fault_rate and self.rng.random() < self.parity_fault_rate:
+                    self.counts.injected += 1
+                    b = bytearray(word)
+                    b[int(self.rng.integers(0, 2))] ^= 1 << int(self.rng.integers(0, 8))
+                    word = bytes(b)
+                self._out = word
+        return self._out
+
+    def _error(self, code: int) -> bytes:
+        self.counts.error_words += 1
+        return bt.error_word_bytes(code)
+
+    def _word(self, b0: int, b1: int, t_start: float, t_end: float) -> bytes:
+        out = self._respond(t_start)
+        too_soon = t_start - self._last_word_end_s < bt.INTERWORD_DELAY_S - _EPS_S
+        self._last_word_end_s = t_end
+        if b0 == 0x00:  # a read: nothing to do
+            return out
+        if b0 & 0x80:
+            if not bt.parity_ok(b0):
+                self.counts.parity_errors += 1
+                self._out = self._error(bt.ERR_PARITY)
+            elif too_soon:
+                self._out = self._error(bt.ERR_INSUFFICIENT_DELAY)
+            else:
+                ch = bt.command_channel(b0)
+                if ch in self.channels:
+                    self._pending = (int(ch), t_end)
+                else:
+                    self._out = self._error(bt.ERR_CHANNEL_NOT_RECOGNISED)
+        elif b0 == bt.READ_COMMAND:
+            answer = self.properties.get(b1)
+            if answer is None:
+                self._out = self._error(bt.ERR_UNKNOWN_COMMAND)
+            else:
+                self._prop = bytearray(answer)
+        elif b0 == bt.RESEND_COMMAND:
+            self._out = self._last_data if self._last_data is not None else self._error(bt.ERR_NOTHING_TO_RESEND)
+        else:
+            self._out = self._error(bt.ERR_UNKNOWN_COMMAND)
+        return out
+
+
+def _text(s: str) -> bytes:
+    return s.encode("ascii") + b"\x00"
+
+
+def sensor_properties(serial: str, firmware: str, flex: str, cpu_khz: int,
+                      seq: bt.SamplingSequence) -> dict[int, bytes]:
+    rate = int(seq.slot_rate_hz)
+    return {
+        bt.Property.SERIAL_NUMBER: _text(serial),
+        bt.Property.FIRMWARE_VERSION: _text(firmware),
+        bt.Property.FLEX_VERSION: _text(flex),
+        bt.Property.CPU_SPEED: bytes((cpu_khz >> 8, cpu_khz & 0xFF)),
+        bt.Property.SAMPLING_FREQUENCY: bytes((rate >> 8, rate & 0xFF)),
+        bt.Property.SAMPLING_PATTERN: seq.commands + b"\x00",
+    }
+
+
+# --- the adapter's bus --------------------------------------------------------------------------------------------
+
+class BioTacBus:
+    """Up to three sensors sharing MOSI/MISO/SCLK, one chip select each."""
+
+    def __init__(self, slaves: list[SensorSlave | None], bit_rate_hz: float) -> None:
+        if len(slaves) > bt.MAX_SENSORS:
+            raise ValueError(f"at most {bt.MAX_SENSORS} BioTacs per adapter, got {len(slaves)}")
+        self.slaves = slaves
+        self.byte_s = 8.0 / bit_rate_hz
+
+    def shift(self, mosi: bytes, chip_select: int, t_s: float) -> bytes:
+        miso = np.full(len(mosi), _IDLE, dtype=np.uint8)
+        for k, s in enumerate(self.slaves):
+            if s is not None and chip_select & (1 << k):
+                # several sensors driving MISO at once (a broadcast): open-drain-like wired AND
+                miso &= np.frombuffer(s.shift(mosi, t_s, self.byte_s), dtype=np.uint8)
+        return miso.tobytes()
+
+
+DEFAULT_SERIALS = ("BT1207A2J13B0041", "BT1207A2J13B0042", "BT1207A2J13B0043")
+
+
+@register_emulator("biotac")
+class BioTacEmulator(DeviceEmulator):
+    """Options (rig file ``[devices.NAME]`` or ``--set NAME.key=value``):
+
+    ``source`` physics | replay:<npz>:<trial>; ``sensors`` how many are fitted (1..3, default 2); ``serials`` list;
+    ``firmware`` (default "0211"), ``flex`` ("10"), ``cpu_khz`` (40000); ``pads`` the scene's pad names per sensor
+    (physics); faults: ``parity_fault_rate``, ``error_word_rate``, ``silent_sensor`` with ``silent_after_s``.
+    """
+
+    driver_type = "biotac"
+
+    def __init__(self, ctx: EmulatorContext) -> None:
+        super().__init__(ctx)
+        o = ctx.options
+        n = int(o.get("sensors", 2))
+        if not 1 <= n <= bt.MAX_SENSORS:
+            raise ValueError(f"biotac emulator: sensors must be 1..{bt.MAX_SENSORS}, got {n}")
+        self.bit_rate_hz = int(o.get("bit_rate_hz", bt.BIT_RATE_HZ))
+        kind, path, trial = parse_source(str(o.get("source", "physics")))
+        self.source: SignalSource
+        if kind == "replay":
+            self.source = ReplaySource(path, trial)
+        else:
+            from .biotac_physics import PhysicsSource
+
+            self.source = PhysicsSource(ctx, n)
+        serials = list(o.get("serials", DEFAULT_SERIALS))
+        seq = bt.sequence(bt.DEFAULT_SEQUENCE)
+        channels = frozenset(int(c) for c in bt.Channel if c < bt.Channel.E20 and c != bt.Channel.STREAM)
+        silent = o.get("silent_sensor")
+        slaves: list[SensorSlave | None] = []
+        for k in range(n):
+            props = sensor_properties(str(serials[k]), str(o.get("firmware", "0211")), str(o.get("flex", "10")),
+                                      int(o.get("cpu_khz", 40000)), seq)
+            slaves.append(SensorSlave(
+                k, props, self.source, channels, np.random.default_rng([ctx.world.seed if ctx.world else 0, 7, k]),
+                parity_fault_rate=float(o.get("parity_fault_rate", 0.0)),
+                error_word_rate=float(o.get("error_word_rate", 0.0)),
+                silent_after_s=float(o.get("silent_after_s", 0.0)) if silent is not None and int(silent) == k
+                else None))
+        self.bus = BioTacBus(slaves, self.bit_rate_hz)
+
+    def channel(self) -> TransactionChannel:
+        return TransactionChannel(protocol="spi", bit_rate_hz=self.bit_rate_hz)
+
+    def port_options(self) -> dict[str, Any]:
+        return {"bit_rate_hz": self.bit_rate_hz}
+
+    def step(self, t_s: float) -> None:
+        self.source.step(t_s)
+
+    def on_spi(self, mosi: bytes, chip_select: int, t_s: float) -> bytes:
+        return self.bus.shift(mosi, chip_select, t_s)
+
+    def on_transaction(self, request: bytes, t_s: float) -> bytes:
+        return self.bus.shift(request, bt.CS_ALL, t_s)
