@@ -206,7 +206,7 @@ def rgbd_messages(f: RgbdFrame, ctx: Context) -> Messages:
     color = m.make(IMAGE, header=hdr, height=h, width=w, encoding="rgb8", is_bigendian=0, step=w * 3,
                    data=m.array(f.color, "uint8"))
     dh, dw = f.depth_raw.shape[:2]
-    if abs(f.depth_scale_m - _MM) < 1e-12:
+    if abs(f.depth_scale_m - _MM) <= 1e-6 * _MM:  # devices report the scale as float32 (0.0010000000475)
         depth_bytes, enc, step = f.depth_raw.astype("<u2").tobytes(), "16UC1", dw * 2
     else:
         depth_bytes, enc, step = f.depth_m().astype("<f4").tobytes(), "32FC1", dw * 4
