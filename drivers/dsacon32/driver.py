@@ -172,9 +172,10 @@ class Dsacon32(TactileArray[Dsacon32Options]):
         pads = []
         for m, mi in enumerate(self.matrices):
             # texel height is the pitch along y (rows), width along x (columns); the sheet gives mm
-            pads.append(PadGeometry(name=f"matrix{m}", rows=mi.cells_y, cols=mi.cells_x,
-                                    pitch_m=(mi.texel_height_mm * 1e-3, mi.texel_width_mm * 1e-3), link=f"matrix{m}",
-                                    origin_m=(0.0, 0.0)))
+            # f32 on the wire: 2.3 arrives as 2.2999999523; a µm is far below any texel
+            pitch_m = (round(mi.texel_height_mm, 3) * 1e-3, round(mi.texel_width_mm, 3) * 1e-3)
+            pads.append(PadGeometry(name=f"matrix{m}", rows=mi.cells_y, cols=mi.cells_x, pitch_m=pitch_m,
+                                    link=f"matrix{m}", origin_m=(0.0, 0.0)))
         self._geometry = TactileGeometry(tuple(pads), "Pa" if self._calibration else "counts")
         self._nb_cells = sum(mi.cells for mi in self.matrices)
         # from now on a corrupted size field is rejected at once instead of stalling the stream
