@@ -726,6 +726,36 @@ class TeensyFirmware:
                 self._can(fn, payload)
 
 
+class ScenePlant:
+    """The physics scene's two-finger gripper as the firmware's plant: the jaw actuator (opening, force-capped
+    velocity drive) and the two pads' per-taxel contact forces (left pad = finger A, right = finger B; taxel i runs
+    from the palm to the tip). A rig drift fault (``ctx.faults.drift``, N) adds to every taxel's force."""
+
+    def __init__(self, gripper: Any, ctx: EmulatorContext) -> None:
+        self.jaw = gripper.jaw
+        pads = gripper.pads
+        if "left" not in pads or "right" not in pads or any(pads[k].geometry.n_taxels != c.TAXELS_PER_FINGER
+                                                            for k in ("left", "right")):
+            raise ValueError(f"teensy-gripper {ctx.name}: the scene gripper needs pads 'left' and 'right' with "
+                             f"{c.TAXELS_PER_FINGER} taxels each (assets/grippers/teensy.toml)")
+        self.pads = (pads["left"], pads["right"])
+        self.ctx = ctx
+
+    def finger_opening_m(self) -> float:
+        return float(self.jaw.position)
+
+    def drive(self, velocity_m_s: float, max_force_n: float) -> None:
+        self.jaw.set_velocity(velocity_m_s, max(0.0, max_force_n))
+
+    def applied_force_n(self) -> float:
+        return float(self.jaw.effort)
+
+    def taxel_forces_n(self) -> np.ndarray:
+        f = np.concatenate([np.asarray(pad.taxel_forces_n(), dtype=float) for pad in self.pads])
+        drift = self.ctx.faults.drift.at(self.ctx.world.time_s)
+        return f + drift if drift else f
+
+
 # --- the rig binding ----------------------------------------------------------------------------------------------
 
 @register_emulator("teensy-gripper")
@@ -757,7 +787,12 @@ class TeensyGripperEmulator(DeviceEmulator):
         return {"can_node": self.can_node} if self.link_kind == "can" else {}
 
     def _plant(self) -> GripperPlant:
-        raise NotImplementedError("teensy-gripper needs the physics scene (emulators/scene.py), not wired yet")
+        scene = getattr(self.world, "scene", None)
+        gripper = getattr(scene, "gripper", None)
+        if gripper is None:
+            raise ValueError(f"teensy-gripper {self.ctx.name}: the rig has no scene gripper; set [scene] gripper = "
+                             '"teensy" in the rig file')
+        return ScenePlant(gripper, self.ctx)
 
     def start(self) -> None:
         link = self.ctx.link
