@@ -10,7 +10,9 @@ Requests: ``{"op": "fault", "device": NAME, "kind": KIND, ...params}`` with the 
 from __future__ import annotations
 
 import json
+import os
 import socket
+import tempfile
 import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,6 +26,8 @@ if TYPE_CHECKING:
 class ControlServer:
     def __init__(self, rig: "Rig", path: Path) -> None:
         self.rig = rig
+        if len(str(path)) > 100:  # AF_UNIX paths are limited to 108 bytes
+            path = Path(tempfile.gettempdir()) / f"touchstack-{os.getpid()}-{id(rig):x}.sock"
         self.path = path
         if path.exists() or path.is_symlink():
             path.unlink()

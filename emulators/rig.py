@@ -464,7 +464,6 @@ class Rig:
                 slot.emulator.stop()
             except Exception:
                 log.exception("%s: stop() failed", slot.name)
-        self.slots_closed = True
         if self.loop is not None:
             self.loop.stop()
             self.loop = None
@@ -509,11 +508,19 @@ class Rig:
             except Exception as e:
                 fut.set_exception(e)
         for slot in self.slots.values():
-            slot.before_step(t)
+            try:
+                slot.before_step(t)
+            except Exception as e:
+                raise RuntimeError(f"device {slot.name!r} ({type(slot.emulator).__name__}) failed at t = {t:.4f} s: "
+                                   f"{type(e).__name__}: {e}") from e
         self.world.step()
         t = self.world.time_s
         for slot in self.slots.values():
-            slot.after_step(t)
+            try:
+                slot.after_step(t)
+            except Exception as e:
+                raise RuntimeError(f"device {slot.name!r} ({type(slot.emulator).__name__}) failed at t = {t:.4f} s: "
+                                   f"{type(e).__name__}: {e}") from e
 
     def advance(self, sim_s: float) -> None:
         """Manual mode: run ``sim_s`` of simulation time in the calling thread (as fast as possible)."""
@@ -614,6 +621,11 @@ class Rig:
         return {"device": cmd.device, "fault": k, "t_s": t, **f.describe()}
 
     # -- what hosts need ------------------------------------------------------------------------------------
+    @property
+    def control_path(self) -> Path | None:
+        """The control socket (``touchstack emulate fault``), announced in the ports JSON under ``_control``."""
+        return self._control.path if self._control is not None else None
+
     def port(self, name: str) -> str:
         return self.slots[name].endpoint.port
 

@@ -165,7 +165,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"rig {rig.spec.name}: seed {rig.seed}, {rig.spec.physics_hz:g} Hz physics, {clock}")
         for name, slot in rig.slots.items():
             print(f"  {name:<12} {slot.emulator.driver_type:<18} {slot.endpoint.port}")
-        print(f"  control socket {rig.device_dir / 'control.sock'}")
+        print(f"  control socket {rig.control_path}")
         if ports_path is not None:
             rig.write_ports_json(ports_path)
             print(f"ports: {ports_path}")
