@@ -352,6 +352,7 @@ class Rig:
         self._wall0 = 0.0
         self._sim0 = 0.0
         self._started = False
+        self._stopped = False
         self._control: Any = None
         self.error: BaseException | None = None
 
@@ -420,7 +421,11 @@ class Rig:
                 raise ConfigError(f"cannot serve device: {e}", source=self.spec.source,
                                   key=f"devices.{slot.name}") from None
         for slot in self.slots.values():
-            slot.emulator.start()
+            try:
+                slot.emulator.start()
+            except (ValueError, TypeError, KeyError, NotImplementedError) as e:
+                raise ConfigError(f"device failed to start: {e}", source=self.spec.source,
+                                  key=f"devices.{slot.name}") from None
         from .control import ControlServer
 
         self._control = ControlServer(self, self.device_dir / "control.sock")
@@ -446,7 +451,10 @@ class Rig:
                           allowed="StreamChannel, CanChannel, TransactionChannel")
 
     def stop(self) -> None:
-        """Stop the clock, close every channel (symlinks removed), stop the emulators, close the world."""
+        """Stop the clock, close every channel (symlinks removed), stop the emulators, close the world. Idempotent."""
+        if self._stopped:
+            return
+        self._stopped = True
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)

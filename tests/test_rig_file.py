@@ -79,3 +79,14 @@ def test_unknown_emulator_is_a_clear_error(tmp_path):
 
     with pytest.raises(ConfigError, match="unknown emulator 'nope'"):
         Rig({"name": "x", "devices": {"a": {"emulator": "nope"}}}, device_dir=tmp_path).start()
+
+
+def test_bad_channel_fails_cleanly_and_leaves_nothing(tmp_path):
+    from rig_emulators import rig_dict
+
+    from touchstack.emulators.rig import Rig
+
+    rig = rig_dict(good={"emulator": "test-echo"}, bad={"emulator": "test-counter", "kind": "serial-over-pigeon"})
+    with pytest.raises(ConfigError, match="devices.bad: unknown stream kind"):
+        Rig(rig, device_dir=tmp_path / "dev").start()
+    assert not (tmp_path / "dev").exists()

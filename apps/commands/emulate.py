@@ -145,8 +145,11 @@ def _list() -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    import logging
+
     from touchstack.emulators.rig import Rig
 
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     # the physics thread holds the GIL for long stretches; a short switch interval lets the I/O threads move
     # bytes promptly (this process does nothing else)
     sys.setswitchinterval(0.0005)
