@@ -1,7 +1,7 @@
 """The emulated Teensy firmware, fed bytes directly (no rig): protocol, errors, limits, test state machine.
 
-The plant here is a one-dimensional spring object between the fingers: it exercises the firmware's state machine
-and motor model without the physics scene (the rig tests in test_teensy_rig.py use the real pybullet scene)."""
+The plant is a one-dimensional spring object between the fingers (tests/teensy_spring.py): it exercises the firmware's
+state machine and motor model without the physics scene (test_teensy_rig.py uses the pybullet scene)."""
 
 from __future__ import annotations
 
@@ -9,37 +9,8 @@ import numpy as np
 import pytest
 
 from touchstack.drivers.teensy import codec as c
+from teensy_spring import SpringPlant
 from touchstack.emulators.teensy import TeensyFirmware
-
-
-class SpringPlant:
-    def __init__(self, width_m: float = 0.06, stiffness_n_m: float = 2000.0, opening_m: float = 0.08,
-                 dt_s: float = 0.001) -> None:
-        self.x = opening_m
-        self.w = width_m
-        self.k = stiffness_n_m
-        self.dt = dt_s
-        self.f = 0.0
-
-    def finger_opening_m(self) -> float:
-        return self.x
-
-    def drive(self, velocity_m_s: float, max_force_n: float) -> None:
-        x = min(0.11, max(0.0, self.x + velocity_m_s * self.dt))
-        if x < self.w:
-            x = max(x, self.w - max_force_n / self.k) if velocity_m_s <= 0 else x
-            if velocity_m_s == 0.0 and max_force_n < self.k * (self.w - self.x):
-                x = self.w - max_force_n / self.k  # object pushes fingers back to where the cap holds it
-        self.x = x
-        self.f = self.k * max(0.0, self.w - self.x) if max_force_n > 0 else 0.0
-
-    def applied_force_n(self) -> float:
-        return self.f
-
-    def taxel_forces_n(self) -> np.ndarray:
-        grip = self.k * max(0.0, self.w - self.x)
-        per = np.array([0, 0.1, 0.25, 0.3, 0.25, 0.1, 0])
-        return np.concatenate([per, per]) * grip
 
 
 class Bench:

@@ -143,7 +143,6 @@ class TeensyGripper(Gripper[TeensyOptions]):
         self._collector: list[tuple[float, c.Sample]] | None = None
         self._ident: dict[str, str] = {}
         self._link_error: BaseException | None = None
-        self._skip_next_gap = False
         self._prev_seq = 0
         self.rejected_lines = 0  # corrupted/malformed lines or CAN frames the driver skipped
 
@@ -358,11 +357,9 @@ class TeensyGripper(Gripper[TeensyOptions]):
         self._item(item)
 
     def _reject(self, raw: bytes) -> None:
+        # a lost stream frame shows up as a sequence gap and is counted as a drop there
         self.rejected_lines += 1
         self.health.count("protocol_errors")
-        if raw.lstrip()[:2] == b"F ":
-            self.health.count("drops")  # a stream frame was lost; the sequence gap is not counted twice
-            self._skip_next_gap = True
 
     def _read_can(self) -> None:
         node = self.options.can_node
@@ -384,11 +381,7 @@ class TeensyGripper(Gripper[TeensyOptions]):
                 elif fn == c.FN_EVENT:
                     self._item(c.can_event_to_event(c.CanEvent.unpack(data)))
                 elif c.FN_FRAME <= fn < c.FN_FRAME + c.FRAME_PARTS:
-                    before = self._asm.incomplete
-                    s = self._asm.feed(fn, data)
-                    if self._asm.incomplete != before:
-                        self.health.count("drops", self._asm.incomplete - before)
-                        self._skip_next_gap = True
+                    s = self._asm.feed(fn, data)  # an incomplete set shows up as a sequence gap
                     if s is not None:
                         self._item(s)
             except c.CodecError:
@@ -413,10 +406,9 @@ class TeensyGripper(Gripper[TeensyOptions]):
         else:
             self._seq = c.unwrap(self._seq_raw, self._seq, s.seq, seq_mod)
             gap = self._seq - self._prev_seq - 1
-            if gap > 0 and not self._skip_next_gap:
+            if gap > 0:
                 self.health.count("drops", gap)
             self._t_us = c.unwrap(self._t_raw or 0, self._t_us, s.t_us, 2 ** 32)
-        self._skip_next_gap = False
         self._seq_raw, self._t_raw, self._prev_seq = s.seq, s.t_us, self._seq
         t_s = self._t_us * 1e-6
         forces = np.asarray(s.taxels_mn, dtype=np.float64) / 1000.0

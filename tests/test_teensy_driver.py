@@ -1,0 +1,101 @@
+"""The Teensy driver against the real firmware served by the rig on a pty and on CAN, with the spring plant
+(tests/teensy_spring.py) as mechanics: link handling, retries, CRC rejection and counting, safety limits."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from teensy_spring import spring_rig
+from touchstack.drivers import DeviceReportedError, SafetyLimitError, open_device
+from touchstack.drivers.teensy.driver import TeensyGripper
+from touchstack.emulators.rig import Rig
+
+
+def _driver(rig: Rig, **options: Any) -> TeensyGripper:
+    entry = dict(rig.ports_json()["gripper"]) | options
+    drv = open_device(entry, name="gripper")
+    assert isinstance(drv, TeensyGripper)
+    return drv
+
+
+@pytest.mark.parametrize("link", ["serial", "can"])
+def test_identity_stream_and_motion(tmp_path: Any, link: str) -> None:
+    group = "239.74.163.41"
+    # CAN at real time: in fast mode the in-process rig outruns the loopback UDP socket of python-can's
+    # udp_multicast (7 datagrams per frame) and frames are lost (counted as drops); a real bus paces itself
+    speed = 1.0 if link == "can" else None
+    with Rig(spring_rig(link, can_channel=group), seed=1, speed=speed, device_dir=tmp_path) as rig:
+        with _driver(rig, stream_rate_hz=200.0) as g:
+            assert g.info().extra["protocol"] == "TSG/1.0"
+            first = g.read_frame(timeout_s=5.0)
+            tac = g.tactile.read_frame(timeout_s=5.0)
+            assert tac.values[0].shape == (7, 1) and tac.geometry.cells == 14
+            g.open_jaws()
+            frames = [g.read_frame(timeout_s=5.0) for _ in range(400)]
+            assert frames[-1].position_m == pytest.approx(0.11, abs=2e-4)
+            dt = np.diff([f.device_time_s for f in frames])
+            assert np.allclose(dt, 0.005, atol=2e-6), g.health  # 200 frames per second of device time
+            assert frames[0].device_time_s > first.device_time_s
+            g.close_jaws(5.0)
+            for _ in range(600):
+                f = g.read_frame(timeout_s=5.0)
+            assert f.effort_n == pytest.approx(5.0, rel=0.05)
+            assert g.health.drops == 0 and g.health.protocol_errors == 0
+
+
+def test_safety_limits_are_enforced_before_sending(tmp_path: Any) -> None:
+    with Rig(spring_rig(), speed=None, device_dir=tmp_path) as rig:
+        with _driver(rig, max_force_n=8.0) as g:
+            with pytest.raises(SafetyLimitError):
+                g.command_effort(9.0)
+            with pytest.raises(SafetyLimitError):
+                g.command_position(0.2)
+            with pytest.raises(SafetyLimitError):
+                g.command_velocity(-0.5)
+            with pytest.raises(SafetyLimitError):
+                g.run_tactile_test(max_force_n=12.0)
+            # the device's own limit was set to ours at configure: a direct request beyond it is refused there
+            with pytest.raises(DeviceReportedError) as e:
+                g.request("FORCE", "8.5")
+            assert e.value.code == 7
+
+
+def test_tactile_test_over_the_pty(tmp_path: Any) -> None:
+    with Rig(spring_rig(width_m=0.05, stiffness_n_m=20000.0), speed=None, device_dir=tmp_path) as rig:
+        with _driver(rig, stream_rate_hz=0.0) as g:
+            r = g.run_tactile_test(force_n=4.0, max_force_n=10.0, max_deformation_m=0.004, rate_hz=100.0)
+    assert r.result == "ACQUIRED"
+    assert r.force_n == pytest.approx(4.0, rel=0.1)
+    assert r.taxels_n.shape[1] == 14 and len(r.times_s) > 50
+    assert np.all(np.diff(r.times_s) > 0)
+    assert r.contact_opening_m == pytest.approx(0.05, abs=0.001)
+
+
+def test_corrupted_lines_are_rejected_counted_and_survived(tmp_path: Any) -> None:
+    with Rig(spring_rig(), seed=2, speed=None, device_dir=tmp_path) as rig:
+        with _driver(rig, stream_rate_hz=500.0, timeout_s=0.5, retries=4) as g:
+            for _ in range(50):
+                g.read_frame(timeout_s=5.0)
+            before = rig.slots["gripper"].faults.counts.corrupted
+            rig.faults.corrupt("gripper", probability=0.002, count=40, direction="to_host")
+            frames = [g.read_frame(timeout_s=5.0) for _ in range(1500)]
+            hits = rig.slots["gripper"].faults.counts.corrupted - before
+            assert hits == 40
+            # every hit byte spoils its line: rejected and counted (two hits can share a line)
+            assert 0 < g.rejected_lines <= hits
+            assert g.health.protocol_errors == g.rejected_lines
+            assert g.health.drops >= 1
+            seqs = [f.extra["device_seq"] for f in frames]
+            assert seqs == sorted(seqs)
+            # no corrupted value got through: taxels stay within noise of zero (the spring is not touched)
+            assert max(float(np.abs(g.tactile.read_frame(5.0).flat()).max()) for _ in range(100)) < 0.2
+            assert all(0.0 <= f.position_m <= 0.11 for f in frames)
+            # host → device corruption: the firmware answers ERR 4 (CHECKSUM), the driver resends
+            rig.faults.corrupt("gripper", probability=0.05, count=3, direction="to_device")
+            for _ in range(10):
+                assert g.request("VER").fields()["model"] == "TG2x7"
+            assert rig.slots["gripper"].faults.counts.corrupted - before - hits == 3
+            assert g.health.retries >= 1
