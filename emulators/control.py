@@ -3,7 +3,7 @@
 
 Requests: ``{"op": "fault", "device": NAME, "kind": KIND, ...params}`` with the parameters of
 :class:`touchstack.emulators.rig.FaultControl` (``probability``, ``count``, ``direction``, ``delay_s``, ``duration_s``,
-``rate_per_s``, ``offset``, ``kind`` for clear), or ``{"op": "status"}``. Replies: ``{"ok": true, "result": {...}}`` or
+``rate_per_s``, ``offset``, ``what`` for clear), or ``{"op": "status"}``. Replies: ``{"ok": true, "result": {...}}`` or
 ``{"ok": false, "error": "..."}``.
 """
 
@@ -66,9 +66,6 @@ class ControlServer:
             return self.rig.status()
         if op == "fault":
             params = {k: v for k, v in req.items() if k not in ("op", "device", "kind")}
-            if req.get("kind") == "clear":
-                params.setdefault("kind", req.get("clear"))
-                params.pop("clear", None)
             return self.rig.command(FaultCommand(str(req.get("device")), str(req.get("kind")), params))
         raise ValueError(f"unknown op {op!r}; use 'fault' or 'status'")
 

@@ -138,9 +138,9 @@ class DeviceSlot:
                 kept = f.filter_frame(data, "to_device")
                 if kept is None:
                     continue
-                due = self.can_wire.host_sent_at(t, len(kept), ext) + f.extra_delay_s("to_device", t)
+                arrive_s = self.can_wire.host_sent_at(t, len(kept), ext) + f.extra_delay_s("to_device", t)
                 self._can_seq += 1
-                self._can_in.append((due, self._can_seq, aid, kept, ext))
+                self._can_in.append((arrive_s, self._can_seq, aid, kept, ext))
             if self._can_in:
                 self._can_in.sort()
                 while self._can_in and self._can_in[0][0] <= t + 1e-12:
@@ -281,8 +281,8 @@ class FaultControl:
     def __init__(self, rig: "Rig") -> None:
         self._rig = rig
 
-    def _send(self, device: str, kind: str, **params: Any) -> dict[str, Any]:
-        return self._rig.command(FaultCommand(device, kind, params))
+    def _send(self, device: str, fault: str, **params: Any) -> dict[str, Any]:
+        return self._rig.command(FaultCommand(device, fault, params))
 
     def drop(self, device: str, probability: float = 1.0, count: int | None = None,
              direction: str = "to_host") -> dict[str, Any]:
@@ -319,9 +319,9 @@ class FaultControl:
         """Set the drift the emulator reads from ``ctx.faults.drift`` (in its primary physical unit)."""
         return self._send(device, "drift", rate_per_s=rate_per_s, offset=offset)
 
-    def clear(self, device: str, kind: str | None = None) -> dict[str, Any]:
-        """Remove one fault kind (drop, corrupt, delay, stall, drift) or all byte faults, stall and drift."""
-        return self._send(device, "clear", kind=kind)
+    def clear(self, device: str, what: str | None = None) -> dict[str, Any]:
+        """Remove one fault (``what``: drop, corrupt, delay, stall, drift) or, by default, all of them."""
+        return self._send(device, "clear", what=what)
 
 
 class Rig:
@@ -587,8 +587,8 @@ class Rig:
             raise ConfigError("count must be an integer ≥ 0 (or omitted: unlimited)", key="count", value=count)
         if cmd.kind == "delay" and not (isinstance(p.get("delay_s"), (int, float)) and p["delay_s"] >= 0):
             raise ConfigError("delay_s must be a number ≥ 0", key="delay_s", value=p.get("delay_s"))
-        if cmd.kind == "clear" and p.get("kind") not in (None, "drop", "corrupt", "delay", "stall", "drift"):
-            raise ConfigError("unknown fault to clear", key="kind", value=p.get("kind"),
+        if cmd.kind == "clear" and p.get("what") not in (None, "drop", "corrupt", "delay", "stall", "drift"):
+            raise ConfigError("unknown fault to clear", key="what", value=p.get("what"),
                               allowed="drop, corrupt, delay, stall, drift (or none: all)")
 
     def _apply(self, cmd: FaultCommand) -> dict[str, Any]:
@@ -615,7 +615,7 @@ class Rig:
         elif k == "drift":
             f.drift = Drift(float(p.get("offset", 0.0)), float(p.get("rate_per_s", 0.0)), t)
         elif k == "clear":
-            which = p.get("kind")
+            which = p.get("what")
             if which in (None, "drop"):
                 f.drop = None
             if which in (None, "corrupt"):

@@ -154,9 +154,22 @@ def test_control_socket_and_cli(tmp_path, capsys):
         with serial.Serial(r.port("dev"), 1_000_000, timeout=2) as s:
             s.write(PATTERN)
             assert s.read(len(PATTERN) - 7) == PATTERN[7:]
-        assert main(["emulate", "fault", "--ports-json", str(ports), "dev", "clear"]) == 0
+        assert main(["emulate", "fault", "--ports-json", str(ports), "dev", "clear", "--what", "drop"]) == 0
         capsys.readouterr()
         status = send_control(json.loads(ports.read_text())["_control"]["socket"], {"op": "status"})
         assert status["devices"]["dev"]["counts"]["dropped"] == 7 and "drop" not in status["devices"]["dev"]
         assert main(["emulate", "fault", "--ports-json", str(ports), "ghost", "stall"]) == 1
         assert "no such device" in capsys.readouterr().err
+
+
+def test_clear_removes_one_fault_or_all(echo):
+    r, s = echo
+    r.faults.drop("dev", probability=1.0)
+    r.faults.stall("dev")
+    assert _echo_through(r, s, b"xyz") == b""
+    r.faults.clear("dev", "stall")
+    assert _echo_through(r, s, b"xyz") == b""  # still dropping
+    r.faults.clear("dev")
+    assert _echo_through(r, s, b"xyz") == b"xyz"
+    with pytest.raises(ConfigError, match="unknown fault to clear"):
+        r.faults.clear("dev", "gremlins")

@@ -220,7 +220,7 @@ def _fault(args: argparse.Namespace) -> int:
         print("touchstack emulate fault: delay needs --delay-s", file=sys.stderr)
         return 2
     if args.kind == "clear":
-        req["clear"] = args.what
+        req["what"] = args.what
     try:
         result = send_control(_control_path(args.ports_json), req)
     except (ConnectionError, RuntimeError) as e:
