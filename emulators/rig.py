@@ -392,7 +392,10 @@ class Rig:
             self.device_dir.mkdir(parents=True)
             self._made_dir = True
         self.world = World(physics_hz=self.spec.physics_hz, seed=self.seed, gui=self.gui)
-        self.scene = _build_scene(self.world, self.spec.scene)
+        try:
+            self.scene = _build_scene(self.world, self.spec.scene)
+        except (ValueError, KeyError, TypeError) as e:
+            raise ConfigError(f"cannot build the scene: {e}", source=self.spec.source, key="scene") from None
         if self.world.scene is None:
             self.world.scene = self.scene
         self.loop = IoLoop(f"touchstack-io-{self.spec.name}")
