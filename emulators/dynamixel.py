@@ -111,6 +111,7 @@ class ServoModel:
     ambient_c: float = 25.0
 
     def __post_init__(self) -> None:
+        self._cache: dict[str, Item] = {}
         self.protocol = self.table.protocol
         self.mem = self.table.initial_memory()
         self.temp_c = self.ambient_c
@@ -130,13 +131,16 @@ class ServoModel:
 
     # -- registers --------------------------------------------------------------------------------------------
     def _item(self, name: str) -> Item:
-        return self.table.item(name)
+        it = self._cache.get(name)
+        if it is None:
+            it = self._cache[name] = self.table.item(name)
+        return it
 
     def has(self, name: str) -> bool:
         return self.table.has(name)
 
     def get(self, name: str) -> int:
-        it = self._item(name)
+        it = self._cache.get(name) or self._item(name)
         return it.decode(int.from_bytes(self.mem[it.address:it.address + it.size], "little"))
 
     def set(self, name: str, value: int) -> None:
