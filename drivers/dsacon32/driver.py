@@ -128,7 +128,9 @@ class Dsacon32(TactileArray[Dsacon32Options]):
         self._reader: threading.Thread | None = None
         self._closing = threading.Event()
         self._fatal: BaseException | None = None
-        self._decoder = c.PacketDecoder()
+        # every id passes the framer: an unknown one is counted here, unless it answers what we just sent
+        self._decoder = c.PacketDecoder(known_ids=frozenset(range(256)))
+        self._pending_pid: int | None = None
         self._replies: queue.Queue[c.Packet] = queue.Queue()
         self._cmd_lock = threading.Lock()
         self._frames: deque[DsaconFrame] = deque()
@@ -147,6 +149,7 @@ class Dsacon32(TactileArray[Dsacon32Options]):
         self._single: queue.Queue[DsaconFrame] = queue.Queue()
         self._unwrap = TimestampUnwrapper()
         self._last_ts_ms: int | None = None
+        self._last_frame_bytes = 0
         self._gaps_ms: deque[int] = deque(maxlen=32)
         self._stream_index = -1
         self.rejected: dict[str, int] = {}
@@ -369,40 +372,48 @@ class Dsacon32(TactileArray[Dsacon32Options]):
     def _request(self, req: c.Request, *, check_size: bool = True, timeout_s: float | None = None) -> bytes:
         """Send ``req`` and return the payload of the reply with the same id; raise on a device error code."""
         timeout = self.options.reply_timeout_s if timeout_s is None else timeout_s
-        name = c.PacketId(req.pid).name
+        name = c.PacketId(req.pid).name if req.pid in c.KNOWN_IDS else f"packet 0x{req.pid:02X}"
         with self._cmd_lock:
             while True:  # replies nobody waited for (e.g. to a persistent write on some future firmware)
                 try:
                     self._replies.get_nowait()
                 except queue.Empty:
                     break
-            self._write(req.frame())
-            deadline = time.monotonic() + timeout
-            while True:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    self.health.count("timeouts")
-                    raise DeviceTimeout(f"{self.name}: no reply to {name} within {timeout:.2f} s on {self.port}; "
-                                        "is the controller powered and on this port at "
-                                        f"{self.options.baudrate} baud?")
-                self._raise_if_dead()
-                try:
-                    pkt = self._replies.get(timeout=min(left, 0.1))
-                except queue.Empty:
-                    continue
-                if pkt.pid == req.pid:
-                    break
-                log.debug("%s: discarding a stray 0x%02X reply while waiting for %s", self.name, pkt.pid, name)
+            self._pending_pid = req.pid
+            try:
+                pkt = self._await_reply(req, name, timeout)
+            finally:
+                self._pending_pid = None
         code = c.decode_error(pkt.payload)
         if code != c.ErrorCode.SUCCESS:
             self.health.count("device_errors")
             hint = ""
-            if req.pid in (c.PacketId.SET_MATRIX_THRESHOLD, c.PacketId.GET_MATRIX_THRESHOLD) and self.controller:
+            if (req.pid in (c.PacketId.SET_MATRIX_THRESHOLD, c.PacketId.GET_MATRIX_THRESHOLD) and self.traits
+                    and not self.traits.threshold_commands and self.controller):
                 hint = f" (threshold commands need firmware ≥ R268; this controller runs R{self.controller.sw_version})"
             raise DeviceReportedError(self.name, code, f"{c.error_name(code)} in reply to {name}{hint}")
         if check_size and len(pkt.payload) != 2:
             raise ProtocolError(f"{self.name}: reply to {name} has {len(pkt.payload)} bytes, expected 2")
         return pkt.payload
+
+    def _await_reply(self, req: c.Request, name: str, timeout: float) -> c.Packet:
+        self._write(req.frame())
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self.health.count("timeouts")
+                raise DeviceTimeout(f"{self.name}: no reply to {name} within {timeout:.2f} s on {self.port}; "
+                                    "is the controller powered and on this port at "
+                                    f"{self.options.baudrate} baud?")
+            self._raise_if_dead()
+            try:
+                pkt = self._replies.get(timeout=min(left, 0.1))
+            except queue.Empty:
+                continue
+            if pkt.pid == req.pid:
+                return pkt
+            log.debug("%s: discarding a stray 0x%02X reply while waiting for %s", self.name, pkt.pid, name)
 
     def _stop_acquisition(self) -> None:
         flags = c.ACQ_RLE if self.options.rle else 0
@@ -417,7 +428,9 @@ class Dsacon32(TactileArray[Dsacon32Options]):
         deadline = time.monotonic() + self.options.boot_timeout_s
         while True:
             try:
-                self._stop_acquisition()
+                self._request(c.configure_data_acquisition(c.ACQ_RLE if self.options.rle else 0, 0),
+                              timeout_s=min(0.25, self.options.reply_timeout_s))
+                self._streaming = False
                 return
             except DeviceTimeout:
                 self.health.count("retries")
@@ -465,8 +478,11 @@ class Dsacon32(TactileArray[Dsacon32Options]):
                 continue
             if item.pid == c.PacketId.FULL_FRAME:
                 self._on_frame(item.payload)
-            else:
+            elif item.pid in c.KNOWN_IDS or item.pid == self._pending_pid:
                 self._replies.put(item)
+            else:
+                self.rejected["unknown_id"] = self.rejected.get("unknown_id", 0) + 1
+                self.health.count("protocol_errors")
 
     def _on_frame(self, payload: bytes) -> None:
         if not self._nb_cells or not (self._streaming or self._single_wanted):
@@ -477,7 +493,7 @@ class Dsacon32(TactileArray[Dsacon32Options]):
             self.rejected["frame_format"] = self.rejected.get("frame_format", 0) + 1
             self.health.count("protocol_errors")
             return
-        lost = self._lost_before(ff.timestamp_ms)
+        lost = self._lost_before(ff.timestamp_ms, len(payload) + c.HEADER_SIZE + 2)
         if lost:
             self.health.count("drops", lost)
         self._stream_index += 1 + lost
@@ -493,21 +509,24 @@ class Dsacon32(TactileArray[Dsacon32Options]):
             self.health.count("frames")
             self._frame_cv.notify()
 
-    def _lost_before(self, ts_ms: int) -> int:
-        """Frames missing before this one, from the gap to the previous timestamp against the median period."""
+    def _lost_before(self, ts_ms: int, frame_bytes: int) -> int:
+        """Frames missing before this one, from the gap to the previous timestamp. The expected gap is the longest of
+        the requested period, the wire time of the previous frame (the controller cannot start a frame before the
+        last one is out) and the median of recent gaps (a controller slower than asked)."""
         last, self._last_ts_ms = self._last_ts_ms, ts_ms
+        prev_bytes, self._last_frame_bytes = self._last_frame_bytes, frame_bytes
         if last is None:
             return 0
         gap = (ts_ms - last) & 0xFFFFFFFF
-        lost = 0
-        if len(self._gaps_ms) >= 4:
-            period = statistics.median(self._gaps_ms)
-            if period > 0 and gap > 1.5 * period:
-                lost = max(0, round(gap / period) - 1)
-                if lost:
-                    return lost  # keep the gap out of the period estimate
+        fps = self.options.framerate_hz
+        expected = max(1000.0 / fps if fps else 0.0, prev_bytes * 10_000.0 / self.options.baudrate,
+                       statistics.median(self._gaps_ms) if len(self._gaps_ms) >= 4 else 0.0)
+        if expected > 0 and gap > 1.5 * expected:
+            lost = max(0, round(gap / expected) - 1)
+            if lost:
+                return lost  # keep the gap out of the period estimate
         self._gaps_ms.append(gap)
-        return lost
+        return 0
 
     def _build(self, ff: c.FullFrame) -> DsaconFrame:
         geo = self.geometry
