@@ -21,103 +21,14 @@ from __future__ import annotations
 import abc
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
 from types import TracebackType
 from typing import Any
 
 from .errors import ConfigError, DisconnectedError, MissingDependencyError
 from .ports import parse_port
+from .spi_codec import BATCH_SELECT, SpiBatch, SpiSegment, decode_batch, encode_batch
 
-
-@dataclass(frozen=True)
-class SpiSegment:
-    """Bytes shifted while one chip-select mask is asserted. ``offset`` is where its MISO bytes start in the batch
-    result; ``start_s`` when its first clock edge happens, relative to the batch start, at the transport's bit rate
-    (the Cheetah executes queued delays in hardware, so this is the timeline the device sees)."""
-
-    select: int
-    mosi: bytes
-    offset: int
-    start_s: float
-
-
-class SpiBatch:
-    """A queue of chip selects, shifts and delays, shifted as one unit."""
-
-    def __init__(self) -> None:
-        self._ops: list[tuple[str, int, bytes]] = []
-        self._length = 0
-
-    def select(self, mask: int) -> None:
-        """Assert the chip selects in ``mask`` (0 deasserts all)."""
-        if not 0 <= mask < 256:
-            raise ValueError(f"chip-select mask must be 0..255, got {mask}")
-        self._ops.append(("ss", mask, b""))
-
-    def shift(self, data: bytes | Sequence[int]) -> slice:
-        """Queue bytes to shift out; returns where their MISO bytes sit in the batch result."""
-        b = bytes(data)
-        start = self._length
-        self._ops.append(("shift", 0, b))
-        self._length += len(b)
-        return slice(start, self._length)
-
-    def shift_byte(self, value: int, count: int = 1) -> slice:
-        return self.shift(bytes([value & 0xFF]) * count)
-
-    def delay_ns(self, ns: int) -> None:
-        if ns < 0:
-            raise ValueError(f"delay must be ≥ 0 ns, got {ns}")
-        if ns:
-            self._ops.append(("delay", int(ns), b""))
-
-    def __len__(self) -> int:
-        """Bytes shifted (= MISO bytes returned)."""
-        return self._length
-
-    @property
-    def ops(self) -> tuple[tuple[str, int, bytes], ...]:
-        return tuple(self._ops)
-
-    def duration_s(self, bit_rate_hz: float) -> float:
-        return self._walk(bit_rate_hz)[1]
-
-    def segments(self, bit_rate_hz: float) -> list[SpiSegment]:
-        return self._walk(bit_rate_hz)[0]
-
-    def _walk(self, bit_rate_hz: float) -> tuple[list[SpiSegment], float]:
-        byte_s = 8.0 / bit_rate_hz
-        t = 0.0
-        mask = 0
-        offset = 0
-        out: list[SpiSegment] = []
-        pending: list[bytes] = []
-        start = 0.0
-        seg_offset = 0
-
-        def flush() -> None:
-            if pending:
-                out.append(SpiSegment(mask, b"".join(pending), seg_offset, start))
-                pending.clear()
-
-        for kind, value, data in self._ops:
-            if kind == "ss":
-                if value != mask:
-                    flush()
-                    mask = value
-                    t += byte_s  # a chip-select change costs about one byte time on the Cheetah
-            elif kind == "delay":
-                t += value * 1e-9
-            else:
-                if not data:
-                    continue
-                if not pending:
-                    start, seg_offset = t, offset
-                pending.append(data)
-                t += len(data) * byte_s
-                offset += len(data)
-        flush()
-        return out, t
+__all__ = ["SpiBatch", "SpiSegment", "SpiTransport", "open_spi", "decode_batch", "encode_batch"]
 
 
 class SpiTransport(abc.ABC):
@@ -293,44 +204,48 @@ class CheetahTransport(SpiTransport):
 # --- the emulator link ------------------------------------------------------------------------------------------
 
 class LinkTransport(SpiTransport):
-    """An emulated rig's SPI transaction link (``spi+tcp://``): each chip-select segment is one ``TxLink.spi`` shift.
+    """An emulated rig's SPI transaction link (``spi+tcp://``). Each batch travels as one ``TxLink.spi`` shift to
+    :data:`~touchstack.drivers.spi_codec.BATCH_SELECT` (see ``spi_codec``): the emulated adapter runs it on the
+    simulation clock with its delays, and the reply comes back when the batch would have finished on a Cheetah.
 
-    Queued delays are not sent: the link has no way to carry them, and the rig answers each shift at a later step
-    of its simulation clock, which is always longer than the delays a BioTac needs. A shift that gets no reply
-    (dropped on the link) reads as MISO floating high (0xFF) and the batch goes on, as on a real bus where a sensor
-    stopped answering; ``lost_shifts`` counts them. Two lost shifts in a row raise DeviceTimeout (link stalled).
+    A batch that gets no reply (dropped on the link) or an error answer reads as MISO floating high (0xFF): every
+    word in it is then missing, and the stream goes on; ``lost_batches`` counts them. Two in a row raise
+    DeviceTimeout (link stalled or rig gone).
     """
+
+    MAX_PAYLOAD = 0xFFFF
 
     def __init__(self, port: str, bit_rate_hz: int, *, timeout_s: float = 0.5) -> None:
         super().__init__(port, bit_rate_hz)
         from .txlink import TxLink
 
         self._link = TxLink(port, timeout_s=timeout_s).open()
-        self.lost_shifts = 0
+        self.lost_batches = 0
+        self._lost_in_row = 0
+        self._cache: tuple[int, bytes] | None = None
 
     def shift(self, batch: SpiBatch) -> bytes:
-        from .errors import DeviceTimeout
+        from .errors import DeviceTimeout, ProtocolError
 
-        out = bytearray()
-        mask = 0
-        lost_in_row = 0
-        for kind, value, data in _segments_in_order(batch):
-            if kind == "ss":
-                mask = value
-            elif kind == "shift":
-                if mask == 0:
-                    out += b"\xff" * len(data)
-                    continue
-                try:
-                    out += self._link.spi(data, mask)
-                    lost_in_row = 0
-                except DeviceTimeout:
-                    self.lost_shifts += 1
-                    lost_in_row += 1
-                    if lost_in_row >= 2:
-                        raise
-                    out += b"\xff" * len(data)
-        return bytes(out)
+        if self._cache is not None and self._cache[0] == id(batch) and batch.frozen:
+            payload = self._cache[1]
+        else:
+            try:
+                payload = encode_batch(batch, self.bit_rate_hz, max_len=self.MAX_PAYLOAD)
+            except ValueError as e:
+                raise ConfigError(f"{self.port}: {e}", key="frames_per_batch",
+                                  allowed="fewer frames per batch") from None
+            self._cache = (id(batch), payload) if batch.frozen else None
+        try:
+            miso = self._link.spi(payload, BATCH_SELECT)
+        except (DeviceTimeout, ProtocolError):
+            self.lost_batches += 1
+            self._lost_in_row += 1
+            if self._lost_in_row >= 2:
+                raise
+            return b"\xff" * len(batch)
+        self._lost_in_row = 0
+        return miso[:len(batch)]
 
     def close(self) -> None:
         self._link.close()

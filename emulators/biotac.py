@@ -24,6 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from touchstack.drivers import spi_codec
 from touchstack.drivers.biotac import codec as bt
 
 from .device import DeviceEmulator, EmulatorContext, TransactionChannel
@@ -31,6 +32,7 @@ from .registry import register_emulator
 
 _EPS_S = 1e-9
 _IDLE = 0xFF
+_WORDS = [bytes(w) for w in bt.WORD_TABLE.tolist()]  # encoded word of every 12-bit value
 
 
 class SignalSource(Protocol):
@@ -169,9 +171,9 @@ class SensorSlave:
             if t_s - t_cmd < bt.AFTER_SAMPLE_DELAY_S - _EPS_S:
                 self._out = self._error(bt.ERR_INSUFFICIENT_SAMPLING_DELAY)
             else:
-                value = self.source.sample(self.index, channel, t_cmd)
+                value = int(self.source.sample(self.index, channel, t_cmd))
                 self.counts.samples += 1
-                word = bt.encode_word(int(np.clip(value, 0, bt.FULL_SCALE)))
+                word = _WORDS[0 if value < 0 else bt.FULL_SCALE if value > bt.FULL_SCALE else value]
                 self._last_data = word
                 if self.error_word_rate and self.rng.random() < self.error_word_rate:
                     self.counts.injected += 1
@@ -246,14 +248,31 @@ class BioTacBus:
             raise ValueError(f"at most {bt.MAX_SENSORS} BioTacs per adapter, got {len(slaves)}")
         self.slaves = slaves
         self.byte_s = 8.0 / bit_rate_hz
+        self._batches: dict[bytes, spi_codec.SpiBatch] = {}
 
     def shift(self, mosi: bytes, chip_select: int, t_s: float) -> bytes:
-        miso = np.full(len(mosi), _IDLE, dtype=np.uint8)
-        for k, s in enumerate(self.slaves):
-            if s is not None and chip_select & (1 << k):
-                # several sensors driving MISO at once (a broadcast): open-drain-like wired AND
-                miso &= np.frombuffer(s.shift(mosi, t_s, self.byte_s), dtype=np.uint8)
-        return miso.tobytes()
+        outs = [s.shift(mosi, t_s, self.byte_s) for k, s in enumerate(self.slaves)
+                if s is not None and chip_select & (1 << k)]
+        if not outs:
+            return bytes([_IDLE]) * len(mosi)
+        if len(outs) == 1:
+            return outs[0]
+        # several sensors driving MISO at once (a broadcast): wired AND, as an open-drain line would read
+        return bytes(a & b for a, b in zip(outs[0], outs[1])) if len(outs) == 2 else \
+            bytes(a & b & c for a, b, c in zip(*outs))
+
+    def run_batch(self, payload: bytes, t_s: float) -> bytes:
+        """An adapter batch from the link (``spi_codec``): executed on the simulation clock from ``t_s``."""
+        batch = self._batches.get(payload)
+        if batch is None:
+            batch = spi_codec.decode_batch(payload)
+            if len(self._batches) > 8:
+                self._batches.clear()
+            self._batches[payload] = batch
+        miso = bytearray(b"\xff" * len(payload))
+        for seg in batch.segments(8.0 / self.byte_s):
+            miso[seg.offset:seg.offset + len(seg.mosi)] = self.shift(seg.mosi, seg.select, t_s + seg.start_s)
+        return bytes(miso)
 
 
 DEFAULT_SERIALS = ("BT1207A2J13B0041", "BT1207A2J13B0042", "BT1207A2J13B0043")
@@ -311,6 +330,8 @@ class BioTacEmulator(DeviceEmulator):
         self.source.step(t_s)
 
     def on_spi(self, mosi: bytes, chip_select: int, t_s: float) -> bytes:
+        if chip_select == spi_codec.BATCH_SELECT:
+            return self.bus.run_batch(mosi, t_s)
         return self.bus.shift(mosi, chip_select, t_s)
 
     def on_transaction(self, request: bytes, t_s: float) -> bytes:

@@ -253,7 +253,7 @@ class BioTac(MultimodalFingertip[BioTacOptions]):
             pad = max(int(round((n + 1) * slot_ns - elapsed_ns)), int(gap_ns))  # rounded per slot: no drift
             b.delay_ns(pad)
             elapsed_ns += pad
-        return b
+        return b.freeze()
 
     def read_frame(self, timeout_s: float = 1.0) -> FingertipFrame:
         """The next frame of one sensor (frames come sensor by sensor, oldest first; ``seq`` is the frame index,
