@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -30,6 +31,7 @@ class World:
         self.scene: Any = None  # what scene.build_scene made (the rig sets it), for emulators to find bodies
         self._pre_step: list[Callable[[float], None]] = []
         self._post_step: list[Callable[[float], None]] = []
+        self._body_info: dict[int, Any] = {}
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
         p.setTimeStep(self.dt_s, physicsClientId=self.client)
         p.setGravity(0, 0, gravity_m_s2, physicsClientId=self.client)
@@ -48,6 +50,23 @@ class World:
     def on_post_step(self, fn: Callable[[float], None]) -> None:
         """Run ``fn(t_s)`` after every physics step (sensors read contacts here)."""
         self._post_step.append(fn)
+
+    def remove_hook(self, fn: Callable[[float], None]) -> None:
+        """Stop calling ``fn`` (registered with :meth:`on_pre_step` or :meth:`on_post_step`); e.g. a removed object."""
+        for hooks in (self._pre_step, self._post_step):
+            while fn in hooks:
+                hooks.remove(fn)
+
+    def register_body(self, body_id: int, info: Any) -> None:
+        """Attach a Python model to a pybullet body (an object's material, its patch geometry) for contact models."""
+        self._body_info[body_id] = info
+
+    def unregister_body(self, body_id: int) -> None:
+        self._body_info.pop(body_id, None)
+
+    def body_info(self, body_id: int) -> Any:
+        """The model registered for ``body_id``, or None (scenery such as the floor)."""
+        return self._body_info.get(body_id)
 
     def step(self) -> None:
         t = self.time_s

@@ -1,0 +1,309 @@
+"""Contact points on a sensor pad → the physical quantity each taxel sees.
+
+The pybullet contact points between a pad link and the objects it touches are grouped per touching body. Each group
+becomes a pressure field on the pad's face (pad frame: +x the face normal into the grasp, u = +z along the finger,
+v = +y across it):
+
+* the *region* the contact points span (a line for a cylinder lying on the pad, a rectangle for a face-on block,
+  a point for a sphere) is a uniform rectangle in the principal axes of the points' spread (half-width = the
+  points' standard deviation, exact when pybullet reports the region's ends or corners, as it does);
+* that rectangle is blurred by a Gaussian whose variance adds the Hertz patch of the touching surface (the object
+  tells us its patch half-width ``a`` for the force; variance a²/5 matches the second moment of a Hertz profile) and
+  the spread of a point load through the pad's elastomer layer (σ ≈ thickness/2, Boussinesq through a thin layer);
+* the field integrates to the group's total normal force; each taxel's force is the integral over its footprint
+  (sampled on a sub-grid of the footprint shape), its pressure that force over its area. Force landing between
+  taxels or off the pad is not sensed, as on a real pad.
+
+Also here: a heat-flow model for thermal channels (:class:`ThermalSkin`) and slip vibration over textured surfaces
+(:class:`SlipVibration`). Device emulators add their own signal chains (noise, saturation, drift, quantisation,
+sample rate) on top.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pybullet as p
+from scipy.special import erf
+
+if TYPE_CHECKING:
+    from .world import World
+
+PAD_POISSON = 0.45
+_SUBGRID = 4  # samples per taxel side
+
+
+@dataclass(frozen=True)
+class Material:
+    """Surface material of an object (``assets/objects/materials.toml``)."""
+
+    name: str
+    friction: float
+    texture_period_m: float
+    roughness: float
+    conductivity_w_mk: float
+    density_kg_m3: float
+    heat_capacity_j_kgk: float
+    youngs_modulus_pa: float
+    poisson: float
+
+    @property
+    def effusivity(self) -> float:
+        """Thermal effusivity sqrt(k·ρ·c) in W·s^½/(m²·K): how fast a surface draws heat from a touching finger."""
+        return math.sqrt(self.conductivity_w_mk * self.density_kg_m3 * self.heat_capacity_j_kgk)
+
+
+@dataclass
+class PadGeometry:
+    """Taxel layout of one pad, from the ``[pads.NAME]`` table of a gripper's sensor-geometry TOML.
+
+    Taxel ``i = row * cols + col``; rows run along +u (palm → tip), columns along +v. ``centers_m`` are (u, v) in the
+    pad frame, centred on the pad face."""
+
+    name: str
+    link: str
+    rows: int
+    cols: int
+    pitch_m: tuple[float, float]
+    taxel_m: tuple[float, float]
+    shape: str
+    elastomer_thickness_m: float
+    elastomer_modulus_pa: float
+    centers_m: np.ndarray = field(init=False)
+    taxel_area_m2: np.ndarray = field(init=False)
+    samples_m: np.ndarray = field(init=False)  # (n_samples, 2)
+    sample_taxel: np.ndarray = field(init=False)  # (n_samples,) taxel index of each sample
+    sample_area_m2: np.ndarray = field(init=False)
+
+    @classmethod
+    def from_table(cls, name: str, t: dict[str, Any]) -> "PadGeometry":
+        try:
+            return cls(name=name, link=t["link"], rows=int(t["rows"]), cols=int(t["cols"]),
+                       pitch_m=(float(t["pitch_m"][0]), float(t["pitch_m"][1])),
+                       taxel_m=(float(t["taxel_m"][0]), float(t["taxel_m"][1])), shape=t.get("shape", "rect"),
+                       elastomer_thickness_m=float(t.get("elastomer_thickness_m", 0.002)),
+                       elastomer_modulus_pa=float(t.get("elastomer_modulus_pa", 1e6)))
+        except KeyError as e:
+            raise ValueError(f"pad {name!r}: sensor-geometry table lacks {e.args[0]!r} "
+                             "(needs link, rows, cols, pitch_m, taxel_m)") from None
+
+    def __post_init__(self) -> None:
+        if self.shape not in ("rect", "hex", "circle"):
+            raise ValueError(f"pad {self.name!r}: shape {self.shape!r} is not rect, hex or circle")
+        r, c = np.meshgrid(np.arange(self.rows), np.arange(self.cols), indexing="ij")
+        u = (r.ravel() - (self.rows - 1) / 2) * self.pitch_m[0]
+        v = (c.ravel() - (self.cols - 1) / 2) * self.pitch_m[1]
+        self.centers_m = np.stack([u, v], axis=1)
+        n = 3 * _SUBGRID if self.shape != "rect" else _SUBGRID
+        g = (np.arange(n) + 0.5) / n - 0.5  # unit cell sample positions in (-0.5, 0.5)
+        gu, gv = (a.ravel() for a in np.meshgrid(g, g, indexing="ij"))
+        if self.shape == "rect":
+            keep = np.ones_like(gu, dtype=bool)
+            area = self.taxel_m[0] * self.taxel_m[1]
+        elif self.shape == "circle":
+            keep = gu ** 2 + gv ** 2 <= 0.25
+            area = math.pi * self.taxel_m[0] * self.taxel_m[1] / 4
+        else:  # hexagon, vertices along u: |v| ≤ √3/2·R and the two slanted edges
+            R = 0.5
+            keep = (np.abs(gv) <= math.sqrt(3) / 2 * R) & (np.abs(gv) * 0.5 + np.abs(gu) * math.sqrt(3) / 2
+                                                           <= math.sqrt(3) / 2 * R)
+            area = 3 * math.sqrt(3) / 8 * self.taxel_m[0] * self.taxel_m[1]  # (3√3/2)·(d/2)²
+        local = np.stack([gu[keep] * self.taxel_m[0], gv[keep] * self.taxel_m[1]], axis=1)
+        n_t, n_s = len(self.centers_m), len(local)
+        self.samples_m = (self.centers_m[:, None, :] + local[None, :, :]).reshape(-1, 2)
+        self.sample_taxel = np.repeat(np.arange(n_t), n_s)
+        self.sample_area_m2 = np.full(n_t * n_s, area / n_s)
+        self.taxel_area_m2 = np.full(n_t, area)
+
+    @property
+    def n_taxels(self) -> int:
+        return self.rows * self.cols
+
+
+@dataclass
+class Contact:
+    """One pybullet contact point on a pad, in SI units.
+
+    ``normal`` points from the object into the pad (world frame); ``friction_n`` is the tangential force vector the
+    object exerts on the pad (world); ``slip_velocity_m_s`` the object surface's velocity relative to the pad surface
+    at the contact, tangential part (world)."""
+
+    position_m: np.ndarray
+    pad_uv_m: np.ndarray
+    normal: np.ndarray
+    normal_force_n: float
+    friction_n: np.ndarray
+    slip_velocity_m_s: np.ndarray
+    body: int
+    link: int
+    material: Material | None
+    obj: Any  # the scene object (``objects.ObjectInstance``) or None for scenery
+
+    @property
+    def slip_speed_m_s(self) -> float:
+        return float(np.linalg.norm(self.slip_velocity_m_s))
+
+
+def _point_velocity(client: int, body: int, link: int, point: np.ndarray) -> np.ndarray:
+    if link < 0:
+        lin, ang = p.getBaseVelocity(body, physicsClientId=client)
+        com = p.getBasePositionAndOrientation(body, physicsClientId=client)[0]
+    else:
+        s = p.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=client)
+        com, lin, ang = s[0], s[6], s[7]
+    return np.asarray(lin) + np.cross(np.asarray(ang), point - np.asarray(com))
+
+
+def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
+    """All contact points of the pad link ``(body, link)`` after the last physics step."""
+    cl = world.client
+    pts = p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=cl)
+    if not pts:
+        return []
+    pos, orn = p.getLinkState(body, link, physicsClientId=cl)[4:6]
+    rot = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+    origin = np.asarray(pos)
+    out: list[Contact] = []
+    for cp in pts:
+        fn = float(cp[9])
+        if fn <= 0.0:
+            continue
+        other, olink = int(cp[2]), int(cp[4])
+        pa = np.asarray(cp[5])
+        local = rot.T @ (pa - origin)
+        n = np.asarray(cp[7])  # on B (the object), pointing B → A: into the pad
+        fric = -(cp[10] * np.asarray(cp[11]) + cp[12] * np.asarray(cp[13]))  # force of the object on the pad
+        v_rel = _point_velocity(cl, other, olink, np.asarray(cp[6])) - _point_velocity(cl, body, link, pa)
+        v_rel = v_rel - n * float(v_rel @ n)
+        info = world.body_info(other)
+        mat = getattr(info, "material", None)
+        out.append(Contact(pa, local[[2, 1]], n, fn, fric, v_rel, other, olink, mat, info))
+    return out
+
+
+def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
+    """Pressure (Pa) at every sample point of ``geom`` (see the module docstring for the model)."""
+    field_pa = np.zeros(len(geom.samples_m))
+    groups: dict[tuple[int, int], list[Contact]] = {}
+    for c in contacts:
+        groups.setdefault((c.body, c.link), []).append(c)
+    h2 = (geom.elastomer_thickness_m / 2) ** 2
+    for (_, link), cs in groups.items():
+        f = np.array([c.normal_force_n for c in cs])
+        total = float(f.sum())
+        uv = np.array([c.pad_uv_m for c in cs])
+        centre = (f[:, None] * uv).sum(0) / total
+        a_m = 0.0
+        obj = cs[0].obj
+        if obj is not None and hasattr(obj, "patch_half_width_m"):
+            a_m = float(obj.patch_half_width_m(link, total, geom.elastomer_modulus_pa, PAD_POISSON))
+        var_blur = h2 + a_m * a_m / 5
+        if len(cs) > 1:
+            cov = np.cov((uv - centre).T, bias=True)
+            evals, evecs = np.linalg.eigh(cov)
+            half = np.sqrt(np.maximum(evals, 0.0))  # points at the region's ends/corners: std = half-width
+        else:
+            evecs, half = np.eye(2), np.zeros(2)
+        d = (geom.samples_m - centre) @ evecs  # sample offsets in the region's principal axes
+        s = math.sqrt(2 * var_blur)
+        dens = np.ones(len(d))
+        for k in range(2):
+            if half[k] < 1e-6:
+                dens *= np.exp(-d[:, k] ** 2 / (2 * var_blur)) / math.sqrt(2 * math.pi * var_blur)
+            else:
+                dens *= (erf((d[:, k] + half[k]) / s) - erf((d[:, k] - half[k]) / s)) / (4 * half[k])
+        field_pa += total * dens
+    return field_pa
+
+
+def taxel_forces_n(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
+    """Normal force (N) on each taxel, shape ``(rows*cols,)``."""
+    if not contacts:
+        return np.zeros(geom.n_taxels)
+    pf = pressure_field(geom, contacts)
+    return np.bincount(geom.sample_taxel, weights=pf * geom.sample_area_m2, minlength=geom.n_taxels)
+
+
+def taxel_pressures_pa(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
+    """Mean pressure (Pa) over each taxel's footprint."""
+    return taxel_forces_n(geom, contacts) / geom.taxel_area_m2
+
+
+def contact_area_m2(geom: PadGeometry, contacts: list[Contact], threshold_pa: float = 200.0) -> float:
+    """Area of the pad face (sampled region) pressed above ``threshold_pa``."""
+    if not contacts:
+        return 0.0
+    pf = pressure_field(geom, contacts)
+    return float(geom.sample_area_m2[pf > threshold_pa].sum())
+
+
+class ThermalSkin:
+    """Heat flow between a heated fingertip skin and a touched surface (for BioTac-like thermal channels).
+
+    The skin is one thermal node (capacity ``skin_heat_capacity_j_k``) fed by a heated core through
+    ``core_conductance_w_k`` and cooled by convection. On contact it loses heat into the object as two semi-infinite
+    bodies do: the interface settles at the effusivity-weighted mean of both temperatures, and the flux into the object
+    is e_obj·(T_interface − T_obj)/sqrt(π·t) over the contact area, t the time since the touch began. So a metal
+    (high effusivity) cools the skin faster than wood or foam at the same temperature — what thermal sensors use
+    to tell materials apart."""
+
+    SKIN_EFFUSIVITY = 1500.0  # silicone elastomer over a water-like fluid core, W s^½ / (m² K)
+
+    def __init__(self, *, ambient_c: float = 22.0, core_c: float = 31.0, core_conductance_w_k: float = 0.04,
+                 skin_heat_capacity_j_k: float = 0.6, convection_w_k: float = 0.005) -> None:
+        self.ambient_c = ambient_c
+        self.core_c = core_c
+        self.g_core = core_conductance_w_k
+        self.c_skin = skin_heat_capacity_j_k
+        self.g_conv = convection_w_k
+        # start at the no-contact steady state
+        self.skin_c = (self.g_core * core_c + self.g_conv * ambient_c) / (self.g_core + self.g_conv)
+        self._touch_s = 0.0
+        self.heat_flow_w = 0.0
+
+    def step(self, dt_s: float, contact_area_m2: float, material: Material | None,
+             object_c: float | None = None) -> float:
+        """Advance ``dt_s``; returns the skin temperature (°C). ``heat_flow_w`` holds the flow into the object."""
+        t_obj = self.ambient_c if object_c is None else object_c
+        q = 0.0
+        if contact_area_m2 > 0 and material is not None:
+            self._touch_s += dt_s
+            e_o, e_s = material.effusivity, self.SKIN_EFFUSIVITY
+            t_i = (e_s * self.skin_c + e_o * t_obj) / (e_s + e_o)
+            q = e_o * (t_i - t_obj) / math.sqrt(math.pi * max(self._touch_s, dt_s)) * contact_area_m2
+        else:
+            self._touch_s = 0.0
+        dT = (self.g_core * (self.core_c - self.skin_c) - self.g_conv * (self.skin_c - self.ambient_c) - q)
+        self.skin_c += dt_s * dT / self.c_skin
+        self.heat_flow_w = q
+        return self.skin_c
+
+
+class SlipVibration:
+    """Vibration (N, a force fluctuation normal to the pad) from sliding over a textured surface.
+
+    A texture of spatial period λ swept at slip speed v excites f = v/λ (the phase integrates v/λ, so speed changes
+    stay continuous); the amplitude scales with the normal force and the surface's roughness and saturates with slip
+    speed (stick-slip at low speed sheds little energy). A broadband part (seeded noise, same scaling) stands for
+    the texture's irregular features. Frequencies above the caller's Nyquist rate alias, as in a sampled sensor."""
+
+    def __init__(self, rng: np.random.Generator, *, v_ref_m_s: float = 0.01, broadband: float = 0.3) -> None:
+        self.rng = rng
+        self.v_ref = v_ref_m_s
+        self.broadband = broadband
+        self.phase = 0.0
+
+    def step(self, dt_s: float, contacts: list[Contact]) -> float:
+        if not contacts:
+            return 0.0
+        fn = sum(c.normal_force_n for c in contacts)
+        v = max(c.slip_speed_m_s for c in contacts)
+        mat = next((c.material for c in contacts if c.material is not None), None)
+        if mat is None or v <= 0.0:
+            return 0.0
+        self.phase = (self.phase + 2 * math.pi * v / mat.texture_period_m * dt_s) % (2 * math.pi)
+        gain = mat.roughness * fn * (1.0 - math.exp(-v / self.v_ref))
+        return gain * (math.sin(self.phase) + self.broadband * float(self.rng.standard_normal()))

@@ -1,0 +1,295 @@
+"""Grippers as data: a URDF plus a sensor-geometry TOML each (``assets/grippers/<name>.toml``), one model for all.
+
+A gripper has *joints* (pybullet joints with motor control), *actuators* (what a device drives: one or more joints
+moved together with fixed ratios — the 1-DoF jaw of a parallel gripper, a Barrett finger's coupled proximal/distal
+pair, a soft-finger servo) and *pads* (sensor surfaces with a taxel layout). Device emulators use it like this::
+
+    g = scene.gripper
+    g.jaw.set_velocity(-0.02, max_force_n=20.0)   # close the opening at 20 mm/s with at most 20 N of grip
+    g.jaw.position, g.jaw.velocity, g.jaw.effort  # opening (m), its rate (m/s), grip force the motor applied (N)
+    pad = g.pads["left"]
+    pad.taxel_forces_n()                          # (rows*cols,) N, from the contacts of the last physics step
+    pad.contacts()                                # list of contact.Contact: position, force, friction, slip, material
+
+Commands persist: a motor command holds until the next one (pybullet semantics). Frames follow
+``assets/grippers/generate.py``: +z approach, x the closing axis; pad frames +x into the grasp.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pybullet as p
+
+from . import contact
+from .contact import Contact, PadGeometry
+
+if TYPE_CHECKING:
+    from .world import World
+
+GRIPPER_DIR = Path(str(resources.files("touchstack.emulators.assets") / "grippers"))
+
+
+def gripper_names() -> list[str]:
+    """Names of the built-in grippers (the stems of ``assets/grippers/*.toml``)."""
+    return sorted(f.stem for f in GRIPPER_DIR.glob("*.toml"))
+
+
+def gripper_spec(name: str) -> dict[str, Any]:
+    f = GRIPPER_DIR / f"{name}.toml"
+    if not f.exists():
+        raise KeyError(f"unknown gripper {name!r}; built in: {', '.join(gripper_names())}")
+    return tomllib.loads(f.read_text())
+
+
+class Joint:
+    """One pybullet joint of a gripper or arm. Positions in m (prismatic) or rad (revolute), forces in N or N·m."""
+
+    def __init__(self, world: "World", body: int, index: int) -> None:
+        info = p.getJointInfo(body, index, physicsClientId=world.client)
+        self.world, self.body, self.index = world, body, index
+        self.name: str = info[1].decode()
+        self.kind = {p.JOINT_PRISMATIC: "prismatic", p.JOINT_REVOLUTE: "revolute"}.get(info[2], "fixed")
+        self.lower, self.upper = float(info[8]), float(info[9])
+        self.max_force = float(info[10])  # the motor's hardware limit (URDF effort)
+        self._torque_mode = False
+        self._commanded_torque = 0.0
+        if self.kind != "fixed":
+            p.enableJointForceTorqueSensor(body, index, True, physicsClientId=world.client)
+
+    def _state(self) -> tuple[Any, ...]:
+        return p.getJointState(self.body, self.index, physicsClientId=self.world.client)
+
+    @property
+    def position(self) -> float:
+        return float(self._state()[0])
+
+    @property
+    def velocity(self) -> float:
+        return float(self._state()[1])
+
+    @property
+    def effort(self) -> float:
+        """Force/torque the motor applied in the last step (N or N·m, along the joint axis)."""
+        return self._commanded_torque if self._torque_mode else float(self._state()[3])
+
+    def reaction(self) -> np.ndarray:
+        """Joint reaction wrench (Fx, Fy, Fz, Mx, My, Mz) in the child link's joint frame, last step."""
+        return np.asarray(self._state()[2], dtype=float)
+
+    def _limit(self, max_force: float) -> float:
+        if max_force < 0:
+            raise ValueError(f"joint {self.name}: max_force must be ≥ 0, got {max_force}")
+        return min(max_force, self.max_force) if self.max_force > 0 else max_force
+
+    def set_velocity(self, velocity: float, max_force: float) -> None:
+        """Drive at ``velocity`` with at most ``max_force`` (capped at the motor's hardware limit)."""
+        self._torque_mode = False
+        p.setJointMotorControl2(self.body, self.index, p.VELOCITY_CONTROL, targetVelocity=velocity,
+                                force=self._limit(max_force), physicsClientId=self.world.client)
+
+    def set_position(self, position: float, max_force: float, max_velocity: float | None = None,
+                     gain: float = 0.2) -> None:
+        """Servo to ``position`` with at most ``max_force`` (and at most ``max_velocity`` if given)."""
+        self._torque_mode = False
+        kw: dict[str, Any] = {"maxVelocity": max_velocity} if max_velocity else {}
+        p.setJointMotorControl2(self.body, self.index, p.POSITION_CONTROL, targetPosition=position,
+                                force=self._limit(max_force), positionGain=gain, velocityGain=1.0,
+                                physicsClientId=self.world.client, **kw)
+
+    def set_torque(self, torque: float) -> None:
+        """Apply a force/torque directly (the velocity motor is released first, as pybullet requires)."""
+        if not self._torque_mode:
+            p.setJointMotorControl2(self.body, self.index, p.VELOCITY_CONTROL, force=0.0,
+                                    physicsClientId=self.world.client)
+            self._torque_mode = True
+        lim = self.max_force if self.max_force > 0 else abs(torque)
+        self._commanded_torque = float(np.clip(torque, -lim, lim))
+        p.setJointMotorControl2(self.body, self.index, p.TORQUE_CONTROL, force=self._commanded_torque,
+                                physicsClientId=self.world.client)
+
+
+class Actuator:
+    """Joints driven together: ``q_j = offset_j + ratio_j · s`` for the actuator coordinate ``s``.
+
+    For a parallel jaw (``kind = "opening"``) ``s`` is the opening between the pad faces (m) and the force is the
+    grip force each finger presses with (N). For ``kind = "joint"`` ``s`` is the first joint's coordinate.
+    Generalised force splits over the joints by virtual work (``f_j = ratio_j · f / Σ ratio²``)."""
+
+    def __init__(self, name: str, table: dict[str, Any], joints: list[Joint], opening0_m: float | None) -> None:
+        self.name = name
+        self.kind = table.get("kind", "joint")
+        self.joints = joints
+        self.max_velocity = float(table.get("max_velocity_m_s", 1.0))
+        if self.kind == "opening":
+            if opening0_m is None:
+                raise ValueError(f"actuator {name}: kind 'opening' needs [build].opening_m")
+            n = len(joints)
+            self.ratios = np.full(n, -1.0 / n)
+            self.offsets = np.full(n, opening0_m / n)
+        else:
+            self.ratios = np.asarray(table.get("ratios", [1.0] * len(joints)), dtype=float)
+            self.offsets = np.zeros(len(joints))
+        if len(self.ratios) != len(joints):
+            raise ValueError(f"actuator {name}: {len(joints)} joints but {len(self.ratios)} ratios")
+        self._split = np.abs(self.ratios) / float((self.ratios ** 2).sum())
+
+    @property
+    def position(self) -> float:
+        q = np.array([j.position for j in self.joints])
+        return float(((q - self.offsets) * self.ratios).sum() / (self.ratios ** 2).sum())
+
+    @property
+    def velocity(self) -> float:
+        v = np.array([j.velocity for j in self.joints])
+        return float((v * self.ratios).sum() / (self.ratios ** 2).sum())
+
+    @property
+    def effort(self) -> float:
+        """Generalised force applied in the last step; for a jaw the grip force (N, > 0 squeezing)."""
+        f = np.array([j.effort for j in self.joints])
+        return float(-(f * np.sign(self.ratios)).mean()) if self.kind == "opening" else float(f @ self.ratios)
+
+    def set_velocity(self, velocity: float, max_force: float) -> None:
+        for j, r, s in zip(self.joints, self.ratios, self._split):
+            j.set_velocity(r * velocity, max_force * s)
+
+    def set_position(self, position: float, max_force: float, max_velocity: float | None = None) -> None:
+        mv = self.max_velocity if max_velocity is None else max_velocity
+        for j, r, o, s in zip(self.joints, self.ratios, self.offsets, self._split):
+            j.set_position(o + r * position, max_force * s, abs(r) * mv)
+
+    def set_force(self, force: float) -> None:
+        """Open-loop force (torque mode); for a jaw, positive squeezes with ``force`` N per finger."""
+        for j, r, s in zip(self.joints, self.ratios, self._split):
+            j.set_torque((force if self.kind == "opening" else force * np.sign(r)) * s)
+
+    def drive(self, velocity: float, max_force_n: float) -> None:
+        """Alias of :meth:`set_velocity` in the words of a force-limited gripper motor."""
+        self.set_velocity(velocity, max_force_n)
+
+    def stop(self, hold_force: float) -> None:
+        """Hold still with up to ``hold_force``."""
+        self.set_velocity(0.0, hold_force)
+
+
+@dataclass
+class PadModel:
+    """One sensor pad: its taxel geometry and access to the contacts on its link."""
+
+    name: str
+    geometry: PadGeometry
+    gripper: "GripperModel"
+    link_index: int
+    _cache_step: int = field(default=-1, repr=False)
+    _cache: list[Contact] = field(default_factory=list, repr=False)
+
+    def contacts(self) -> list[Contact]:
+        """Contact points on this pad after the last physics step (cached per step)."""
+        w = self.gripper.world
+        if self._cache_step != w.steps:
+            self._cache = contact.pad_contacts(w, self.gripper.body, self.link_index)
+            self._cache_step = w.steps
+        return self._cache
+
+    def taxel_forces_n(self) -> np.ndarray:
+        return contact.taxel_forces_n(self.geometry, self.contacts())
+
+    def taxel_pressures_pa(self) -> np.ndarray:
+        return contact.taxel_pressures_pa(self.geometry, self.contacts())
+
+    def normal_force_n(self) -> float:
+        """Total normal force on the pad (all of it, sensed or not)."""
+        return float(sum(c.normal_force_n for c in self.contacts()))
+
+    def contact_area_m2(self, threshold_pa: float = 200.0) -> float:
+        return contact.contact_area_m2(self.geometry, self.contacts(), threshold_pa)
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """World position and quaternion (x, y, z, w) of the pad frame."""
+        s = p.getLinkState(self.gripper.body, self.link_index, physicsClientId=self.gripper.world.client)
+        return np.asarray(s[4]), np.asarray(s[5])
+
+
+class GripperModel:
+    """A gripper loaded from its TOML + URDF. See the module docstring for use."""
+
+    def __init__(self, world: "World", name: str, position: tuple[float, float, float] = (0, 0, 0.5),
+                 orientation: tuple[float, float, float, float] | None = None, fixed: bool = True) -> None:
+        self.world, self.name = world, name
+        self.spec = gripper_spec(name)
+        self.description: str = self.spec.get("description", name)
+        self.max_force_n = float(self.spec.get("max_force_n", 100.0))  # the software limit drivers enforce
+        if orientation is None:  # fingers pointing down, closing along world x
+            orientation = tuple(p.getQuaternionFromEuler((np.pi, 0, 0)))  # type: ignore[assignment]
+        cl = world.client
+        self.body = p.loadURDF(str(GRIPPER_DIR / self.spec["urdf"]), position, orientation, useFixedBase=fixed,
+                               flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cl)
+        links = {p.getJointInfo(self.body, i, physicsClientId=cl)[12].decode(): i
+                 for i in range(p.getNumJoints(self.body, physicsClientId=cl))}
+        self.link_index = links
+        self.joints: dict[str, Joint] = {}
+        for i in range(p.getNumJoints(self.body, physicsClientId=cl)):
+            j = Joint(world, self.body, i)
+            if j.kind != "fixed":
+                self.joints[j.name] = j
+                j.set_velocity(0.0, j.max_force or 1.0)  # hold still until commanded
+        opening0 = self.spec.get("build", {}).get("opening_m")
+        self.actuators: dict[str, Actuator] = {}
+        for aname, t in self.spec.get("actuators", {}).items():
+            try:
+                js = [self.joints[jn] for jn in t["joints"]]
+            except KeyError as e:
+                raise ValueError(f"gripper {name}: actuator {aname} names joint {e.args[0]!r}, not in "
+                                 f"{self.spec['urdf']} ({', '.join(self.joints)})") from None
+            self.actuators[aname] = Actuator(aname, t, js, opening0)
+        self.pads: dict[str, PadModel] = {}
+        for pname, t in self.spec.get("pads", {}).items():
+            geom = PadGeometry.from_table(pname, t)
+            if geom.link not in links:
+                raise ValueError(f"gripper {name}: pad {pname} is on link {geom.link!r}, not in {self.spec['urdf']}")
+            self.pads[pname] = PadModel(pname, geom, self, links[geom.link])
+        self._attach: int | None = None
+
+    @property
+    def jaw(self) -> Actuator:
+        """The parallel jaw (grippers with an ``[actuators.jaw]``)."""
+        if "jaw" not in self.actuators:
+            raise AttributeError(f"gripper {self.name} has no jaw actuator (actuators: {', '.join(self.actuators)})")
+        return self.actuators["jaw"]
+
+    @property
+    def opening_m(self) -> float:
+        return self.jaw.position
+
+    @property
+    def opening_rate_m_s(self) -> float:
+        return self.jaw.velocity
+
+    def grip_force_n(self) -> float:
+        """Mean normal force over the pads (what a squeezed object feels from each side), from contacts."""
+        return float(np.mean([pad.normal_force_n() for pad in self.pads.values()])) if self.pads else 0.0
+
+    def set_pose(self, position: tuple[float, float, float], orientation: tuple[float, float, float, float]) -> None:
+        """Teleport the gripper base (a fixed-base gripper between trials)."""
+        p.resetBasePositionAndOrientation(self.body, position, orientation, physicsClientId=self.world.client)
+
+    def attach_to(self, body: int, link: int, offset_m: tuple[float, float, float] = (0, 0, 0),
+                  orientation: tuple[float, float, float, float] = (0, 0, 0, 1)) -> None:
+        """Rigidly mount the (floating-base) gripper on ``(body, link)``, e.g. an arm's flange."""
+        if self._attach is not None:
+            p.removeConstraint(self._attach, physicsClientId=self.world.client)
+        self._attach = p.createConstraint(body, link, self.body, -1, p.JOINT_FIXED, (0, 0, 0), offset_m, (0, 0, 0),
+                                          orientation, physicsClientId=self.world.client)
+        p.changeConstraint(self._attach, maxForce=5000.0, physicsClientId=self.world.client)
+
+    def open_fully(self) -> None:
+        """Reset the jaw to fully open instantly (between trials); other joints to 0."""
+        for j in self.joints.values():
+            p.resetJointState(self.body, j.index, 0.0, 0.0, physicsClientId=self.world.client)
+            j.set_velocity(0.0, j.max_force or 1.0)
