@@ -34,7 +34,7 @@ def rig2(tmp_path_factory: pytest.TempPathFactory) -> Iterator[RigProcess]:
 def sdk2(rig2: RigProcess) -> Iterator[tuple[PortHandler, Any]]:
     ph = PortHandler(rig2.port("dxl"))
     assert ph.openPort() and ph.setBaudRate(1_000_000)
-    yield ph, PacketHandler(2.0)
+    yield ph, _Retrying(PacketHandler(2.0))
     ph.closePort()
 
 
@@ -46,22 +46,37 @@ def _ok(res: tuple[Any, ...]) -> Any:
 
 
 def _read_retrying(fn: Any, *args: Any) -> tuple[Any, ...]:
-    """A polling loop as SDK users write it: a read that timed out is asked again (on a loaded test machine the rig
-    process is sometimes descheduled for longer than the SDK's ~34 ms reply timeout)."""
+    """As SDK users write it: a transaction that timed out is asked again (on a loaded test machine the rig process
+    is sometimes descheduled for longer than the SDK's ~34 ms reply timeout; the SDK itself never retries)."""
+    res: tuple[Any, ...] = ()
     for _ in range(5):
-        res: tuple[Any, ...] = fn(*args)
-        if res[1] != COMM_RX_TIMEOUT:
+        res = fn(*args)
+        if not isinstance(res, tuple):
+            return res  # type: ignore[unreachable]
+        comm = res[0] if len(res) == 2 else res[1]
+        if comm != COMM_RX_TIMEOUT:
             return res
     return res
+
+
+class _Retrying:
+    """The SDK's PacketHandler with :func:`_read_retrying` around every call."""
+
+    def __init__(self, pk: Any) -> None:
+        self._pk = pk
+
+    def __getattr__(self, name: str) -> Any:
+        fn = getattr(self._pk, name)
+        return lambda *a: _read_retrying(fn, *a)
 
 
 def test_ping_protocol2_model_30(sdk2: tuple[PortHandler, Any]) -> None:
     ph, pk = sdk2
     for i in (1, 2, 3):
         assert _ok(pk.ping(ph, i)) == 30
-    _, result, _ = pk.ping(ph, 7)
+    _, result, _ = PacketHandler(2.0).ping(ph, 7)
     assert result == COMM_RX_TIMEOUT
-    found, result = pk.broadcastPing(ph)
+    found, result = PacketHandler(2.0).broadcastPing(ph)
     assert result == COMM_SUCCESS and sorted(found) == [1, 2, 3] and found[1][0] == 30
 
 
@@ -69,7 +84,7 @@ def test_ping_protocol1_model_29(tmp_path: Path) -> None:
     with RigProcess(_rig(tmp_path, 1.0, 57600), seed=1) as rig:
         ph = PortHandler(rig.port("dxl"))
         assert ph.openPort() and ph.setBaudRate(57600)
-        pk = PacketHandler(1.0)
+        pk = _Retrying(PacketHandler(1.0))
         for i in (1, 2, 3):
             assert _ok(pk.ping(ph, i)) == 29
         # a 1.0 position move and read back through the 1.0 table
@@ -92,9 +107,10 @@ def test_torque_on_and_goal_follow_the_profile(sdk2: tuple[PortHandler, Any]) ->
     samples = []  # (device time ms unwrapped, position)
     last_tick, base = None, 0
     while True:
-        tick = _ok(_read_retrying(pk.read2ByteTxRx, ph, sid, 120))
-        pos = _ok(_read_retrying(pk.read4ByteTxRx, ph, sid, 132))
-        if last_tick is not None and tick < last_tick:
+        block = _ok(pk.readTxRx(ph, sid, 120, 16))  # Realtime Tick (120) .. Present Position (132): one snapshot
+        tick = block[0] | (block[1] << 8)
+        pos = int.from_bytes(bytes(block[12:16]), "little", signed=True)
+        if last_tick is not None and tick < last_tick - 16384:  # the tick wraps at 32767 ms
             base += 32768
         last_tick = tick
         samples.append(((base + tick) / 1000.0, pos))
