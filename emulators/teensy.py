@@ -92,21 +92,16 @@ class Motor:
         v = max(-self.max_speed_m_s, min(self.max_speed_m_s, v_cmd_m_s))
         d = 0 if v == 0.0 else (1 if v > 0 else -1)
         half = self.backlash_m / 2.0
-        gap = self.motor_m - finger
-        if d != 0 and d * gap >= half - 1e-9:  # tooth in contact on the driving side: the fingers follow
-            self.engaged = d
-            plant.drive(v, force_cap_n)
-        elif d != 0:  # turning through the gap: fingers undriven
+        if d != 0 and d != self.engaged:  # reversing or starting: the motor turns through the gap first
             self.engaged = 0
-            self.motor_m += v * dt_s
-            plant.drive(0.0, 0.0)
-        else:  # holding: keep squeezing with the cap if engaged closed (velocity 0, force-limited)
-            plant.drive(0.0, force_cap_n if self.engaged else 0.0)
-        finger_after = plant.finger_opening_m()
-        if self.engaged:
-            self.motor_m = finger_after + self.engaged * half
+            self.motor_m = min(max(self.motor_m, finger - half), finger + half) + v * dt_s
+            if d * (self.motor_m - finger) >= half:
+                self.engaged = d
+        if self.engaged and (d == self.engaged or d == 0):  # the tooth is in contact: the fingers follow the motor
+            self.motor_m = finger + self.engaged * half
+            plant.drive(v, force_cap_n)
         else:
-            self.motor_m = min(max(self.motor_m, finger_after - half), finger_after + half)
+            plant.drive(0.0, 0.0)
         load_a = abs(plant.applied_force_n()) / self.newton_per_amp if self.engaged else 0.0
         self.spin_a = self.no_load_a if d != 0 else 0.0
         self.current_a = load_a + self.spin_a + float(self.rng.normal(0.0, self.current_noise_a))
@@ -176,6 +171,7 @@ class TestRun:
     end_deform_m: float = 0.0
     peak_sum_n: float = 0.0
     prev_rate_hz: float = 0.0
+    hold_m: float = float("nan")
 
 
 @dataclass
@@ -579,14 +575,16 @@ class TeensyFirmware:
     def _end_test(self, result: str) -> None:
         tr = self.test
         assert tr is not None
+        if not tr.result:  # ended before an end condition (STOP): the state now
+            tr.end_force_n = self.grip_estimate_n()
+            if math.isfinite(tr.contact_m):
+                tr.end_deform_m = max(0.0, tr.contact_m - self.opening_m())
         tr.result = result
-        tr.end_force_n = self.grip_estimate_n()
-        if math.isfinite(tr.contact_m):
-            tr.end_deform_m = max(0.0, tr.contact_m - self.opening_m())
         vals = {"result": result, "force_n": f"{tr.end_force_n:.3f}", "deform_mm": f"{tr.end_deform_m * 1000:.3f}",
                 "contact_mm": f"{tr.contact_m * 1000:.3f}" if math.isfinite(tr.contact_m) else "nan",
                 "t_contact_s": f"{tr.t_contact_s - tr.t_start_s:.3f}" if math.isfinite(tr.t_contact_s) else "nan",
-                "duration_s": f"{self.t_s - tr.t_start_s:.3f}", "peak_sum_n": f"{tr.peak_sum_n:.3f}"}
+                "duration_s": f"{self.t_s - tr.t_start_s:.3f}", "peak_sum_n": f"{tr.peak_sum_n:.3f}",
+                "hold_force_n": f"{self.grip_estimate_n():.3f}"}
         self.send_line(c.event_line("TEST", ["DONE"], vals))
         contact_100um = int(round(tr.contact_m * 1e4)) if math.isfinite(tr.contact_m) else 0
         self._can(c.FN_EVENT, c.CanEvent(c.EV_TEST_DONE, c.TEST_RESULTS.index(result), int(tr.end_force_n * 1000),
@@ -685,12 +683,23 @@ class TeensyFirmware:
             if self.t_s - tr.t_phase_s >= p["hold"]:
                 self._end_test(tr.result)
                 return 0.0, 0.0
-            return 0.0, tr.force_cap_n if tr.result != "NO_CONTACT" else 0.0
+            if tr.result == "NO_CONTACT":
+                return 0.0, 0.0
+            # the position loop holds where the squeeze ended (a gearmotor does not back off by itself)
+            err = tr.hold_m - pos
+            v = max(-speed, min(speed, self.p["motor"]["position_gain_1_s"] * err)) if abs(err) > 2e-5 else 0.0
+            return v, tr.force_cap_n
         return 0.0, 0.0
 
     def _end_phase_hold(self, result: str) -> None:
-        assert self.test is not None
-        self.test.result = result
+        """The test's end condition: remember the state it ended in, then hold there."""
+        tr = self.test
+        assert tr is not None
+        tr.result = result
+        tr.hold_m = self.opening_m()
+        tr.end_force_n = self.grip_estimate_n()
+        if math.isfinite(tr.contact_m):
+            tr.end_deform_m = max(0.0, tr.contact_m - tr.hold_m)
         self._phase("HOLD")
 
     def _status_bits(self) -> int:
