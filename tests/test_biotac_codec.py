@@ -51,6 +51,7 @@ def test_error_words_are_named_and_never_data() -> None:
         assert d.errors()[0][2] == name
     assert "insufficient sampling delay" in bt.error_word_name(0xA52D)
     assert "unrecognised" in bt.error_word_name(0xA501)
+    assert bt.decode_words(b"\xa5\x79").status[0] == bt.WordStatus.PARITY  # 0xA5 + unknown code: corrupted
     with pytest.raises(ValueError, match="parity error"):
         bt.decode_word(0xA5, 0x45)
 

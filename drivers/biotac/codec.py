@@ -198,6 +198,9 @@ ERR_CHANNEL_NOT_RECOGNISED = 0xA558
 ERR_NOTHING_TO_RESEND = 0xA55F
 
 
+_ERROR_CODES = np.array(sorted(ERROR_WORDS), dtype=np.int64)
+
+
 def error_word_name(word: int) -> str:
     return ERROR_WORDS.get(word, f"unrecognised error word 0x{word:04X}")
 
@@ -238,7 +241,8 @@ def decode_words(raw: bytes | U8Array) -> DecodedWords:
     good = (ODD_PARITY[b0] & ODD_PARITY[b1]).astype(bool)
     status = np.full(b0.shape, WordStatus.OK, dtype=np.uint8)
     status[~good] = WordStatus.PARITY
-    status[b0 == 0xA5] = WordStatus.ERROR_WORD
+    # 0xA5 plus a known code is an error word; 0xA5 with anything else is a corrupted word (bad parity either way)
+    status[(b0 == 0xA5) & np.isin(words, _ERROR_CODES)] = WordStatus.ERROR_WORD
     status[(words == 0x0000) | (words == 0xFFFF)] = WordStatus.SILENT
     values = np.where(status == WordStatus.OK, values, -1)
     return DecodedWords(values=values, status=status, words=words)
