@@ -126,7 +126,7 @@ class ServoModel:
         self.theta = 0.0
         self.omega = 0.0
         self._sense()
-        self.set("goal_position", self.get("present_position"))
+        self.set("goal_position", self.raw_position())
         self.prof.pos_rad = self.theta
 
     # -- registers --------------------------------------------------------------------------------------------
@@ -269,7 +269,7 @@ class ServoModel:
         self.locked = False
         self.registered = None
         self._sense()
-        self.set("goal_position", self.get("present_position"))
+        self.set("goal_position", self.raw_position())
         self.prof = _Profile(self.theta, 0.0, False)
 
     def factory_reset(self, option: int) -> None:
