@@ -106,3 +106,45 @@ def test_can_udp_multicast_across_processes(tmp_path):
         assert out.stdout.strip() == "04030201"
         received = r.emulator("can0").received
     assert [(aid, d) for _, aid, d in received] == [(0x120, b"\x01\x02\x03\x04")]  # its own answer is not echoed back
+
+
+def test_tcp_unplug_disconnects_and_replug_keeps_the_port(tmp_path):
+    rig = rig_dict(dev={"emulator": "test-echo", "kind": "tcp"})
+    with Rig(rig, speed=None, device_dir=tmp_path) as r:
+        port = r.port("dev")
+        s = serial.serial_for_url(port, timeout=2)
+        r.faults.unplug("dev")
+        with pytest.raises(serial.SerialException):
+            s.read(1)  # the socket closed under the host
+        s.close()
+        with pytest.raises(serial.SerialException):
+            serial.serial_for_url(port, timeout=1)
+        r.faults.replug("dev")
+        assert r.port("dev") == port
+        with serial.serial_for_url(port, timeout=2) as s2:
+            s2.write(b"back")
+            assert s2.read(4) == b"back"
+
+
+def test_can_unplug_and_replug(tmp_path):
+    import can
+
+    group = "239.74.163.18"
+    with Rig(rig_dict(can0={"emulator": "test-can", "channel": group}), speed=None, device_dir=tmp_path) as r:
+        host = can.Bus(interface="udp_multicast", channel=group)
+        try:
+            def ask(aid: int) -> bytes | None:
+                host.send(can.Message(arbitration_id=aid, data=b"\x0a\x0b", is_extended_id=False))
+                while (m := host.recv(timeout=0.5)) is not None:
+                    if m.arbitration_id == aid + 1:
+                        return bytes(m.data)
+                return None
+
+            assert ask(0x200) == b"\x0b\x0a"
+            r.faults.unplug("can0")
+            assert ask(0x300) is None
+            r.faults.replug("can0")
+            assert ask(0x400) == b"\x0b\x0a"
+        finally:
+            host.shutdown()
+        assert [aid for _, aid, _ in r.emulator("can0").received] == [0x200, 0x400]

@@ -23,12 +23,12 @@ def test_pyserial_reads_stream_and_gets_answers(tmp_path):
             assert all(line.endswith(b"\n") for line in lines)
             seqs = [int(line.split(b",")[0]) for line in lines if b"," in line]
             assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
-            s.write(b"?")
-            s.reset_input_buffer()
+            s.write(b"?")  # answered with the current sequence number, between stream lines
+            answers = [line for line in (s.readline() for _ in range(50)) if line and b"," not in line]
+            assert answers and int(answers[0]) >= seqs[-1]
         for _ in range(3):  # a host can close and reopen the port any number of times
             with serial.Serial(str(link), 115200, timeout=2) as s:
-                s.readline()
-                assert b"," in s.readline()
+                assert any(b"," in s.readline() for _ in range(3))
 
 
 def test_dynamixel_sdk_opens_the_symlink(tmp_path):
