@@ -110,6 +110,9 @@ class ServoModel:
     phys: dict[str, Any] = field(default_factory=dict)
     ambient_c: float = 25.0
 
+    def __repr__(self) -> str:
+        return f"ServoModel({self.table.model} P{self.protocol}.0 id {self.get('id')})"
+
     def __post_init__(self) -> None:
         self._cache: dict[str, Item] = {}
         self.protocol = self.table.protocol
