@@ -95,7 +95,7 @@ class RealSenseEmulator(DeviceEmulator):
 
     def channel(self) -> StreamChannel:
         # a local link, not USB: the 5 Gbit/s of USB 3 is never the bottleneck at 640×480×30
-        return StreamChannel(kind="tcp", baud=5_000_000_000)
+        return StreamChannel(kind="tcp", baud=5_000_000_000, url_scheme="realsense+tcp")
 
     def info(self) -> link.StreamInfo:
         return link.StreamInfo(self.color_k.width, self.color_k.height, self.fps, self.depth_units_m,

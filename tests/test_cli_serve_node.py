@@ -31,7 +31,7 @@ def served_camera(tmp_path: Path):  # type: ignore[no-untyped-def]
     rig = rig_dict(camera={"emulator": "realsense", "width": W, "height": H, "fps": 15})
     with Rig(rig, seed=7, speed=1.0, device_dir=tmp_path / "dev") as r:
         # the rig's ports JSON names the camera socket://host:port; the driver takes realsense+tcp://host:port
-        port = r.port("camera").replace("socket://", "realsense+tcp://")
+        port = r.port("camera")
         cfg = tmp_path / "bench.toml"
         cfg.write_text(f'rig = "bench"\n[devices.camera]\ntype = "realsense-d435"\nport = "{port}"\n'
                        f"width = {W}\nheight = {H}\nfps = 15\n")

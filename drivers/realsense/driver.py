@@ -3,7 +3,7 @@
 * ``realsense:SERIAL`` — a connected camera through ``rs.pipeline`` (empty serial: the first one found);
 * ``file:PATH``        — a ``.bag``/``.db3`` recording played back through the pipeline, not in real time;
 * ``realsense+tcp://host:port`` — the rig's emulated D435: frames from the link (``link.py``) are fed into an
-  ``rs.software_device`` and synchronised by librealsense's own syncer.
+  ``rs.software_device`` and paired into framesets by frame number.
 
 From the frameset on, everything is shared: depth aligned to color with ``rs.align``, intrinsics and depth scale read
 from the stream profiles, device timestamps from the frames, and the same recovery rule (retry, then a hardware
@@ -113,7 +113,12 @@ class _Pipeline:
 
 
 class _SoftwareCamera:
-    """The emulated camera: link packets → rs.software_device → rs.syncer."""
+    """The emulated camera: link packets → rs.software_device sensors → a processing block that pairs depth and
+    color by frame number into an ``rs.frameset``.
+
+    librealsense's own syncer matches by timestamp *and* by wall-clock arrival against the declared fps, so when the
+    rig renders slower than real time it gives up on pairs; the emulator sends both images of a capture together, so
+    pairing them by frame number is exact at any simulation speed."""
 
     def __init__(self, rs: Any, host: str, port: int, opts: RealSenseOptions) -> None:
         self.rs = rs
@@ -172,11 +177,24 @@ class _SoftwareCamera:
         ex.translation = [0.0, 0.0, 0.0]  # the emulator renders both streams from one viewpoint
         self.depth_profile.register_extrinsics_to(self.color_profile, ex)
         self.recorder = rs.recorder(opts.record_to, self.dev) if opts.record_to else None
-        self.syncer = rs.syncer()
+        self.depth_queue = rs.frame_queue(4, keep_frames=True)
+        self.color_queue = rs.frame_queue(4, keep_frames=True)
         self.depth_sensor.open(self.depth_profile)
         self.color_sensor.open(self.color_profile)
-        self.depth_sensor.start(self.syncer)
-        self.color_sensor.start(self.syncer)
+        self.depth_sensor.start(self.depth_queue)
+        self.color_sensor.start(self.color_queue)
+        self._held_depth: Any = None
+        self.pairer = rs.processing_block(self._pair)
+        self.framesets = rs.frame_queue(2, keep_frames=True)  # newest wins when the host falls behind
+        self.pairer.start(self.framesets)
+
+    def _pair(self, frame: Any, source: Any) -> None:
+        if frame.profile.stream_type() == self.rs.stream.depth:
+            self._held_depth = frame
+            return
+        depth, self._held_depth = self._held_depth, None
+        if depth is not None and depth.get_frame_number() == frame.get_frame_number():
+            source.frame_ready(source.allocate_composite_frame([depth, frame]))
 
     def _receive(self) -> None:
         while not self._stop.is_set():
@@ -213,11 +231,13 @@ class _SoftwareCamera:
             if bpp == 2:
                 vf.depth_units = info.depth_units_m
             sensor.on_video_frame(vf)
+        self.pairer.invoke(self.depth_queue.wait_for_frame(1000))
+        self.pairer.invoke(self.color_queue.wait_for_frame(1000))
 
     def wait(self, timeout_ms: int) -> Any:
         if self.error is not None:
             raise DisconnectedError(f"emulated camera link lost: {self.error}")
-        return self.syncer.wait_for_frames(timeout_ms)
+        return self.framesets.wait_for_frame(timeout_ms).as_frameset()
 
     def reset(self) -> None:
         """A software device has no hardware to reset; ask the emulator to start streaming again."""
@@ -304,26 +324,31 @@ class RealSenseCamera(RgbdCamera[RealSenseOptions]):
         assert self._source is not None
         timeout_ms = int(self.options.frame_timeout_s * 1000)
         attempts = self.options.retries + 1
-        for attempt in range(attempts):
+        failures = unpaired = 0
+        while True:
             try:
                 fs = self._source.wait(timeout_ms)
             except RuntimeError as e:
                 if "arrive" not in str(e):
                     raise DisconnectedError(f"{self.name}: {e}") from e
                 self.health.count("timeouts")
-                if attempt + 1 < attempts:
-                    self.health.count("retries")
-                    if attempt + 2 == attempts:  # before the last attempt: reset the hardware
-                        self._source.reset()
-                        self.health.count("reconnects")
-                    continue
-                raise DeviceTimeout(
-                    f"{self.name}: no frames from {self.port} for {attempts} × {self.options.frame_timeout_s} s "
-                    "(retried, reset). Check the cable/USB 3 port, or that the recording has frames left.") from None
+                failures += 1
+                if failures >= attempts:
+                    raise DeviceTimeout(
+                        f"{self.name}: no frames from {self.port} for {attempts} × {self.options.frame_timeout_s} s "
+                        "(retried, reset). Check the cable/USB 3 port, or that the recording has frames left."
+                    ) from None
+                self.health.count("retries")
+                if failures + 1 == attempts:  # before the last attempt: reset the hardware
+                    self._source.reset()
+                    self.health.count("reconnects")
+                continue
             if fs.get_depth_frame() and fs.get_color_frame():
                 return fs
-            # the syncer emits single frames until it has matched a pair: not a drop, just not a pair yet
-        raise DeviceTimeout(f"{self.name}: frames arrive but never as a color+depth pair")
+            # a pipeline emits single frames until it has matched a pair: not a drop, just not a pair yet
+            unpaired += 1
+            if unpaired > 4 * max(1, self.options.fps):
+                raise DeviceTimeout(f"{self.name}: frames arrive but never as a color+depth pair")
 
     def read_frameset(self) -> Any:
         """The next color+depth ``rs.frameset`` (depth aligned to color unless ``align_to_color`` is off), for

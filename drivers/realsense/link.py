@@ -25,8 +25,8 @@ VERSION = 1
 START, STOP, HELLO, FRAME = 1, 2, 3, 4
 _HEADER = struct.Struct("<4sBBHI")
 _CRC = struct.Struct("<I")
-_INTR = struct.Struct("<4f")
-_HELLO = struct.Struct("<HHHf16s")
+_INTR = struct.Struct("<4d")
+_HELLO = struct.Struct("<HHHd16s")
 _FRAME = struct.Struct("<Id")
 MAX_PAYLOAD = 64 * 1024 * 1024
 
