@@ -67,3 +67,13 @@ def test_emulate_list_and_help(capsys):
     assert out.strip()
     assert main(["emulate"]) == 0
     assert "fault" in capsys.readouterr().out
+
+
+def test_objects_and_squeeze_dispatch_to_the_physics_tools(capsys):
+    assert main(["emulate", "objects"]) == 0
+    assert "water_bottle" in capsys.readouterr().out
+    try:
+        main(["emulate", "squeeze", "--help"])
+    except SystemExit as e:
+        assert e.code == 0
+    assert "--object" in capsys.readouterr().out

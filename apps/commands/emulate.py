@@ -101,18 +101,36 @@ def register(sub: Any) -> None:
     _register_physics_tools(subs)
 
 
+_PHYSICS_TOOLS = {"objects": ("register_objects", "list the emulated objects with their parameters"),
+                  "squeeze": ("register_squeeze", "squeeze one object with the parallel gripper and report how it "
+                                                  "feels")}
+
+
 def _register_physics_tools(subs: Any) -> None:
-    """``objects`` and ``squeeze`` belong to touchstack.emulators.squeeze (the physics side); absent → not offered."""
-    try:
-        mod = importlib.import_module("touchstack.emulators.squeeze")
-    except ModuleNotFoundError as e:
-        if e.name not in ("touchstack.emulators.squeeze", "touchstack.emulators.scene"):
-            raise
+    """``objects`` and ``squeeze`` belong to touchstack.emulators.squeeze (the physics side). That module imports
+    pybullet, which is slow and prints a banner, so it is imported only when one of them runs: the stubs here take
+    the rest of the command line unparsed and hand it to the module's own parser."""
+    import importlib.util
+
+    if importlib.util.find_spec("touchstack.emulators.squeeze") is None:
         return
-    for fn in ("register_objects", "register_squeeze"):
-        reg = getattr(mod, fn, None)
-        if callable(reg):
-            reg(subs)
+    for name, (fn, text) in _PHYSICS_TOOLS.items():
+        stub = subs.add_parser(name, help=text, add_help=False, prefix_chars="\0")
+        stub.add_argument("rest", nargs="*")
+        stub.set_defaults(func=_run_physics_tool, _tool=name)
+
+
+def _run_physics_tool(args: argparse.Namespace) -> int:
+    mod = importlib.import_module("touchstack.emulators.squeeze")
+    register = getattr(mod, _PHYSICS_TOOLS[args._tool][0], None)
+    if not callable(register):
+        print(f"touchstack emulate {args._tool}: touchstack.emulators.squeeze has no "
+              f"{_PHYSICS_TOOLS[args._tool][0]}()", file=sys.stderr)
+        return 2
+    parser = argparse.ArgumentParser(prog="touchstack emulate")
+    register(parser.add_subparsers(dest="tool"))
+    real = parser.parse_args([args._tool, *args.rest])
+    return int(real.func(real) or 0)
 
 
 def _list_or_help(args: argparse.Namespace) -> int:
