@@ -272,7 +272,7 @@ def test_device_clock_unwraps_across_u32(tmp_path: Path) -> None:
 @pytest.mark.parametrize("rle,pattern,layout", [(False, "bar", "sdh"), (True, "dense", "sdh"), (True, "bar", "sdh")])
 def test_push_rate_never_exceeds_the_wire(tmp_path: Path, rle: bool, pattern: str, layout: str) -> None:
     press = {**PRESS, "pattern": pattern, "matrix": -1 if pattern == "dense" else 1}
-    with dsa_rig(tmp_path, layout=layout, contact=press, speed=None,
+    with dsa_rig(tmp_path, layout=layout, contact=press,
                  driver={"framerate_hz": 500, "rle": rle, "buffer_frames": 4096}) as (rig, dev, emu):
         assert emu.fw is not None
         frames = read_for(dev, rig, 3.0)
