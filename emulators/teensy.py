@@ -225,6 +225,8 @@ class TeensyFirmware:
         self.speed_m_s = 0.0
         self.force_n = 0.0
         self.test: TestRun | None = None
+        self.test_count = 0
+        self.last_report: dict[str, str] = {}
         self.fault = ""
         self.seq = 0
         self.t_s = 0.0
@@ -525,6 +527,12 @@ class TeensyFirmware:
                     f"fault={self.fault or 'none'}", f"line_errors={self.line_errors}"], self._status_bits())
 
     def _test(self, cmd: c.Command) -> Out:
+        if cmd.args[:1] == ("LAST",):  # the last end report again (a host that lost the EV line asks for it)
+            last = self.last_report
+            if not last:
+                return Out([f"n={self.test_count}", "result=NONE"], self.test_count << 8 | 0xFF)
+            return Out([f"{k}={v}" for k, v in last.items()],
+                       int(last["n"]) << 8 | c.TEST_RESULTS.index(last["result"]))
         if cmd.args[:1] == ("?",):  # CAN GET of one parameter
             k = cmd.kwargs[0][0]
             v = self.test_params[k]
@@ -555,11 +563,13 @@ class TeensyFirmware:
         self._force_ok(new["fmax"])
         self.test_params = new
         self.test = TestRun(dict(new), t_start_s=self.t_s, t_phase_s=self.t_s, prev_rate_hz=self.rate_hz)
+        self.test_count += 1
         self.rate_hz = new["rate"]
         self._next_frame_s = self.t_s
         self.mode = "test"
         self._event_phase()
-        return Out(["STARTED"] + [f"{k}={v:g}" for k, v in new.items()])
+        return Out(["STARTED", f"n={self.test_count}"] + [f"{k}={v:g}" for k, v in new.items()],
+                   self.test_count)
 
     # -- events ----------------------------------------------------------------------------------------------------
     def _event_phase(self) -> None:
@@ -580,11 +590,12 @@ class TeensyFirmware:
             if math.isfinite(tr.contact_m):
                 tr.end_deform_m = max(0.0, tr.contact_m - self.opening_m())
         tr.result = result
-        vals = {"result": result, "force_n": f"{tr.end_force_n:.3f}", "deform_mm": f"{tr.end_deform_m * 1000:.3f}",
+        vals = {"n": str(self.test_count), "result": result, "force_n": f"{tr.end_force_n:.3f}", "deform_mm": f"{tr.end_deform_m * 1000:.3f}",
                 "contact_mm": f"{tr.contact_m * 1000:.3f}" if math.isfinite(tr.contact_m) else "nan",
                 "t_contact_s": f"{tr.t_contact_s - tr.t_start_s:.3f}" if math.isfinite(tr.t_contact_s) else "nan",
                 "duration_s": f"{self.t_s - tr.t_start_s:.3f}", "peak_sum_n": f"{tr.peak_sum_n:.3f}",
                 "hold_force_n": f"{self.grip_estimate_n():.3f}"}
+        self.last_report = vals
         self.send_line(c.event_line("TEST", ["DONE"], vals))
         contact_100um = int(round(tr.contact_m * 1e4)) if math.isfinite(tr.contact_m) else 0
         self._can(c.FN_EVENT, c.CanEvent(c.EV_TEST_DONE, c.TEST_RESULTS.index(result), int(tr.end_force_n * 1000),

@@ -330,7 +330,7 @@ COMMANDS: tuple[CommandSpec, ...] = (
                 "list/set taxel calibration gains"),
     CommandSpec("HOME", 0x0F, "HOME", "close gently to the stop and zero the encoder"),
     CommandSpec("TEST", 0x10, "TEST [contact=N] [force=N] [fmax=N] [dmax=MM] [speed=MM_S] [hold=S] [rate=HZ] "
-                              "[release=0|1]", "tactile test (values are remembered)"),
+                              "[release=0|1] | TEST LAST", "tactile test (values are remembered); LAST: last end report"),
     CommandSpec("CRC", 0x11, "CRC [REQUIRE|OPTIONAL]", "query/set whether host lines must carry a checksum"),
     CommandSpec("STATUS", 0x12, "STATUS", "state, limits, tare, faults"),
 )
@@ -545,6 +545,8 @@ def command_to_can(cmd: Command, req: int) -> list[CanCommand]:
     """The CAN frames standing for a line command. ``TEST k=v ...`` becomes one SET per parameter, then TEST."""
     n = "VER" if cmd.name == "ID" else cmd.name
     a = cmd.args
+    if n == "TEST" and cmd.args[:1] == ("LAST",):
+        return [CanCommand(COMMAND_NAMES["TEST"].opcode, req, 0, 2)]
     if n == "TEST":
         out = [CanCommand(OP_SET, req, int(round(float(v) * TEST_PARAMS[k][1])), TEST_PARAMS[k][0])
                for k, v in cmd.kwargs if k in TEST_PARAMS]
@@ -619,6 +621,8 @@ def can_to_command(cc: CanCommand) -> Command:
         return Command(n, (milli(cc.a0),))
     if n == "CAL" and cc.a1 == 1:
         return Command(n, ("RESET",))
+    if n == "TEST" and cc.a1 == 2:
+        return Command(n, ("LAST",))
     if n in SETTINGS:  # a1 = 1: set to a0 (scaled integer), a1 = 0: query
         if not cc.a1:
             return Command(n)

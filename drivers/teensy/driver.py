@@ -499,6 +499,7 @@ class TeensyGripper(Gripper[TeensyOptions]):
         if not 0 < max_deformation_m <= self.limits.max_position_m:
             raise SafetyLimitError(f"{self.name}: max_deformation_m {max_deformation_m:g} m out of range")
         frames: list[tuple[float, c.Sample]] = []
+        n_before = self._last_test_number()
         with self._cond:
             self._events.clear()
             self._collector = frames
@@ -506,37 +507,72 @@ class TeensyGripper(Gripper[TeensyOptions]):
             self.request("TEST", contact=f"{contact_n:g}", force=f"{force_n:g}", fmax=f"{max_force_n:g}",
                          dmax=f"{max_deformation_m * 1000:g}", speed=f"{speed_m_s * 1000:g}", hold=f"{hold_s:g}",
                          rate=f"{rate_hz:g}", release="1" if release else "0")
-            done = self._wait_done(timeout_s, frames, on_frame)
+            done = self._wait_done(timeout_s, frames, on_frame, n_before + 1)
         finally:
             with self._cond:
                 self._collector = None
         return self._result(done, frames)
 
+    def _last_test_number(self) -> int:
+        got = self.request("TEST", "LAST")
+        if isinstance(got, c.Reply):
+            return int(got.fields().get("n", "0"))
+        return int(got) >> 8
+
+    def _poll_last(self, n: int) -> c.Event | None:
+        """The device's last end report, if it is that of test ``n`` (its EV line was lost or corrupted)."""
+        got = self.request("TEST", "LAST")
+        if isinstance(got, c.Reply):
+            f = got.fields()
+            if f.get("n") != str(n) or f.get("result", "NONE") == "NONE":
+                return None
+            return c.Event("TEST", ("DONE",), tuple((k, v) for k, v in f.items()))
+        if int(got) >> 8 != n or int(got) & 0xFF >= len(c.TEST_RESULTS):
+            return None
+        return c.Event("TEST", ("DONE",), (("n", str(n)), ("result", c.TEST_RESULTS[int(got) & 0xFF])))
+
     def _wait_done(self, timeout_s: float, frames: list[tuple[float, c.Sample]],
-                   on_frame: Callable[[float, c.Sample], None] | None) -> c.Event:
+                   on_frame: Callable[[float, c.Sample], None] | None, n: int) -> c.Event:
         deadline = time.monotonic() + timeout_s
         seen = 0
-        with self._cond:
-            while True:
-                if on_frame is not None:
-                    while seen < len(frames):
-                        on_frame(*frames[seen])
-                        seen += 1
+        quiet_since = time.monotonic()
+        saw_test = False
+        while True:
+            poll = False
+            with self._cond:
+                if len(frames) > seen:
+                    quiet_since = time.monotonic()
+                    for _, s in frames[seen:]:
+                        if s.status & c.STATUS_TEST:
+                            saw_test = True
+                        elif saw_test:
+                            poll = True  # frames say the test is over
+                    if on_frame is not None:
+                        for t_s, s in frames[seen:]:
+                            on_frame(t_s, s)
+                    seen = len(frames)
                 for ev in self._events:
-                    if ev.kind == "TEST" and ev.words[:1] == ("DONE",):
+                    if ev.kind == "TEST" and ev.words[:1] == ("DONE",) and ev.get("n", str(n)) == str(n):
                         return ev
                     if ev.kind == "FAULT":
                         raise DeviceReportedError(self.name, int(c.ErrorCode.FAULT), " ".join(ev.words))
                 if self._link_error is not None:
                     raise DisconnectedError(f"{self.name}: link lost during the tactile test: {self._link_error}")
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    try:
-                        self.request("STOP")
-                    except Exception:
-                        pass
-                    raise DeviceTimeout(f"{self.name}: tactile test did not report its end within {timeout_s:g} s")
-                self._cond.wait(min(left, 0.05))
+                if time.monotonic() - quiet_since > 0.5:  # the stream went quiet: the test may have ended
+                    poll = True
+                    quiet_since = time.monotonic()
+                if not poll:
+                    self._cond.wait(0.05)
+            if poll:
+                done = self._poll_last(n)
+                if done is not None:
+                    return done
+            if time.monotonic() > deadline:
+                try:
+                    self.request("STOP")
+                except Exception:
+                    pass
+                raise DeviceTimeout(f"{self.name}: tactile test did not report its end within {timeout_s:g} s")
 
     def _result(self, done: c.Event, frames: list[tuple[float, c.Sample]]) -> TactileTestResult:
         def num(key: str) -> float:
