@@ -59,8 +59,12 @@ def occlusion_holes(z_m: np.ndarray, fx_px: float, max_shift_px: int = 48) -> np
     """Mask of pixels the right imager cannot see: a nearer surface within the disparity difference to the right."""
     holes = np.zeros(z_m.shape, bool)
     valid = z_m > 0
+    if not valid.any():
+        return holes
     inv = np.where(valid, 1.0 / np.where(valid, z_m, 1.0), 0.0)
-    for k in range(1, max_shift_px + 1):
+    # no shadow can be wider than the disparity range of the whole image
+    widest = fx_px * BASELINE_M * (inv[valid].max() - inv[valid].min())
+    for k in range(1, min(max_shift_px, int(np.ceil(widest))) + 1):
         nearer = np.zeros_like(inv)
         nearer[:, :-k] = inv[:, k:]
         # shadow width (px) = f·B·(1/z_near − 1/z_here)
