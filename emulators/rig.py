@@ -329,8 +329,14 @@ class Rig:
 
     def __init__(self, rig: str | Path | dict[str, Any] | RigSpec, *, seed: int | None = None,
                  speed: float | None = 1.0, sets: list[str] | None = None, device_dir: str | Path | None = None,
-                 gui: bool = False, trace: bool = False, manual: bool = False) -> None:
+                 gui: bool = False, trace: bool = False, manual: bool = False,
+                 max_lead_s: float | None = None) -> None:
         self.spec = rig if isinstance(rig, RigSpec) else load_rig(rig, sets)
+        if max_lead_s is not None and max_lead_s <= 0:
+            raise ConfigError("max_lead_s must be > 0 (or None: never wait for hosts)", key="max_lead_s",
+                              value=max_lead_s)
+        self.max_lead_s = max_lead_s
+        self._last_host_s = 0.0
         if speed is not None and speed <= 0:
             raise ConfigError("speed must be > 0 (or None for as fast as possible)", key="speed", value=speed)
         self.seed = self.spec.seed if seed is None else seed
@@ -495,6 +501,8 @@ class Rig:
             while not self._stop.is_set():
                 with self._lock:
                     self._step_once()
+                if self.max_lead_s is not None and self.world.time_s - self._last_host_s >= self.max_lead_s:
+                    self._wait_for_host()
                 if self.speed is not None:
                     sim = self.world.time_s - self._sim0
                     ahead = self._wall0 + sim / self.speed - time.perf_counter()
@@ -510,8 +518,20 @@ class Rig:
 
     _lagged_s = 0.0
 
+    def _wait_for_host(self) -> None:
+        """Host-paced mode: the sim has run ``max_lead_s`` past the last host input; wait for the next one."""
+        waited = False
+        while not self._stop.is_set() and not self._cmds and not any(s.endpoint.inbound for s in self.slots.values()):
+            self._stop.wait(0.0005)
+            waited = True
+        if waited and self.speed is not None:  # pace from here on, do not burst to make up the pause
+            self._wall0 = time.perf_counter() - (self.world.time_s - self._sim0) / self.speed
+
+
     def _step_once(self) -> None:
         t = self.world.time_s
+        if self.max_lead_s is not None and any(s.endpoint.inbound for s in self.slots.values()):
+            self._last_host_s = t
         while self._cmds:
             cmd, fut = self._cmds.popleft()
             try:
@@ -654,8 +674,8 @@ class Rig:
         """``{device: {"port", "type", **port_options}}`` plus ``rig`` and ``_control`` (touchstack serve reads it)."""
         out: dict[str, Any] = {"rig": self.spec.name}
         for name, slot in self.slots.items():
-            out[name] = {"port": slot.endpoint.port, "type": slot.emulator.driver_type,
-                         **slot.emulator.port_options()}
+            out[name] = {"port": slot.endpoint.port, "type": slot.emulator.driver_type}
+            out[name].update({k: v for k, v in slot.emulator.port_options().items() if k not in ("port", "type")})
         if self._control is not None:
             out["_control"] = {"socket": str(self._control.path), "pid": os.getpid()}
         return out

@@ -85,3 +85,19 @@ def test_half_duplex_echo_starts_after_host_finished(tmp_path):
             assert s.read(n) == b"\x55" * n
         first_out = next(e for e in r.trace("dev") if e.direction == "to_host")
     assert first_out.t_s - t0 >= n * 10 / baud + turn + 10 / baud
+
+
+def test_host_paced_fast_mode_never_runs_past_max_lead(tmp_path):
+    import time
+
+    rig = rig_dict(dev={"emulator": "test-echo", "baud": 1_000_000})
+    with Rig(rig, speed=None, max_lead_s=0.05, device_dir=tmp_path) as r:
+        time.sleep(0.3)  # no host yet: the sim waits at max_lead
+        assert 0.05 <= r.time_s <= 0.05 + 2e-3
+        with serial.Serial(r.port("dev"), 1_000_000, timeout=3) as s:
+            for _ in range(5):  # each request buys max_lead of simulation, and its answer comes back
+                before = r.time_s
+                s.write(b"ping")
+                assert s.read(4) == b"ping"
+                time.sleep(0.05)
+                assert before < r.time_s <= before + 0.05 + 2e-3

@@ -2,7 +2,8 @@
 
 ::
 
-    touchstack emulate RIG [--speed X | --fast] [--seed N] [--set K=V ...] [--device-dir DIR] [--ports-json FILE] [--gui]
+    touchstack emulate RIG [--speed X | --fast] [--max-lead-ms MS] [--seed N] [--set K=V ...] [--device-dir DIR]
+                           [--ports-json FILE] [--gui] [--duration SIM_S]
     touchstack emulate --list
     touchstack emulate fault --ports-json FILE DEVICE drop|corrupt|delay|unplug|replug|stall|unstall|drift|clear [...]
     touchstack emulate status --ports-json FILE
@@ -69,6 +70,9 @@ def register(sub: Any) -> None:
     r.add_argument("--device-dir", default=None, help="where pty symlinks go (default /tmp/touchstack-RIG-PID)")
     r.add_argument("--ports-json", default=None, metavar="FILE",
                    help="write {device: {port, type, ...}} here once every device is serving (touchstack serve FILE)")
+    r.add_argument("--max-lead-ms", type=float, default=None, metavar="MS",
+                   help="host-paced: never run more than MS of simulation time past the last byte/frame/request a "
+                        "host sent (for closed-loop apps under --fast; a host that only listens would stall the sim)")
     r.add_argument("--gui", action="store_true", help="open the pybullet GUI")
     r.add_argument("--duration", type=float, default=None, metavar="SIM_S",
                    help="stop after this much simulation time (default: run until Ctrl-C)")
@@ -178,11 +182,14 @@ def _run(args: argparse.Namespace) -> int:
 
     old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     speed = None if args.fast else args.speed
-    rig = Rig(args.rig, seed=args.seed, speed=speed, sets=args.sets, device_dir=args.device_dir, gui=args.gui)
+    rig = Rig(args.rig, seed=args.seed, speed=speed, sets=args.sets, device_dir=args.device_dir, gui=args.gui,
+              max_lead_s=None if args.max_lead_ms is None else args.max_lead_ms / 1000.0)
     ports_path = Path(args.ports_json) if args.ports_json else None
     try:
         rig.start()
         clock = "as fast as possible" if speed is None else f"{speed:g}x real time"
+        if rig.max_lead_s is not None:
+            clock += f", at most {rig.max_lead_s * 1000:g} ms ahead of the hosts"
         print(f"rig {rig.spec.name}: seed {rig.seed}, {rig.spec.physics_hz:g} Hz physics, {clock}")
         for name, slot in rig.slots.items():
             print(f"  {name:<12} {slot.emulator.driver_type:<18} {slot.endpoint.port}")
