@@ -309,11 +309,12 @@ class BioTacEmulator(DeviceEmulator):
         channels = frozenset(int(c) for c in bt.Channel if c < bt.Channel.E20 and c != bt.Channel.STREAM)
         silent = o.get("silent_sensor")
         slaves: list[SensorSlave | None] = []
+        fault_seed = int(ctx.rng.integers(2**31))
         for k in range(n):
             props = sensor_properties(str(serials[k]), str(o.get("firmware", "0211")), str(o.get("flex", "10")),
                                       int(o.get("cpu_khz", 40000)), seq)
             slaves.append(SensorSlave(
-                k, props, self.source, channels, np.random.default_rng([ctx.world.seed if ctx.world else 0, 7, k]),
+                k, props, self.source, channels, np.random.default_rng([fault_seed, 7, k]),
                 parity_fault_rate=float(o.get("parity_fault_rate", 0.0)),
                 error_word_rate=float(o.get("error_word_rate", 0.0)),
                 silent_after_s=float(o.get("silent_after_s", 0.0)) if silent is not None and int(silent) == k

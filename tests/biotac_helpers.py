@@ -45,3 +45,19 @@ class EmulatedAdapter(SpiTransport):
 
     def close(self) -> None:
         self.closed = True
+
+
+class LockstepRigAdapter(SpiTransport):
+    """The BioTac emulator of a manual rig, shifted in lockstep: each batch runs at the rig's sim time, then the rig
+    advances by the batch's duration (what the threaded rig does with the link's wire timing, without the socket)."""
+
+    def __init__(self, rig: Any, device: str = "biotac", bit_rate_hz: int = 4_400_000) -> None:
+        super().__init__("lockstep", bit_rate_hz)
+        self.rig = rig
+        self.emu = rig.emulator(device)
+
+    def shift(self, batch: SpiBatch) -> bytes:
+        payload = encode_batch(batch, self.bit_rate_hz)
+        miso = self.emu.on_spi(payload, BATCH_SELECT, self.rig.time_s)
+        self.rig.advance(max(batch.duration_s(self.bit_rate_hz), self.rig.world.dt_s))
+        return miso[:len(batch)]

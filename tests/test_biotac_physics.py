@@ -1,0 +1,82 @@
+"""The physics source of the BioTac emulator on the biotac-gripper rig's scene, read through the driver."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import touchstack.drivers.biotac.driver as drv
+from touchstack.drivers.biotac import codec as bt
+from touchstack.drivers.biotac.driver import BioTac
+from touchstack.emulators.rig import Rig
+
+from biotac_helpers import LockstepRigAdapter
+
+
+def squeeze(obj: str, state: str, seconds: float, *, offset_m: tuple[float, float] = (0.0, 0.0),
+            force_n: float = 8.0, monkeypatch: pytest.MonkeyPatch) -> tuple[list, list, list, object]:
+    """Frames (sensor 0) at rest, then while the jaw closes on the object with ``force_n``."""
+    objects = f'scene.objects=[{{name="{obj}", state="{state}"}}]'
+    with Rig("biotac-gripper", manual=True, seed=3, sets=[objects]) as rig:
+        if offset_m != (0.0, 0.0):
+            rig.scene.place_object(offset_m=offset_m)
+        adapter = LockstepRigAdapter(rig)
+        monkeypatch.setattr(drv, "open_spi", lambda port, bit_rate_hz: adapter)
+        with BioTac("spi+tcp://rig:0") as dev:
+            rest = [dev.read_frames()[0] for _ in range(50)]
+            rig.scene.gripper.jaw.drive(-0.04, force_n)
+            pressed = [dev.read_frames()[0] for _ in range(int(seconds * 100))]
+            centre = adapter.emu.source.sensors[0].contact_centre_m
+            assert dev.stats.missing_samples == 0
+    return rest, pressed, [f.device_time_s for f in pressed], centre
+
+
+def electrodes(frames: list) -> np.ndarray:
+    return np.array([f.raw_electrodes for f in frames], dtype=np.float64)
+
+
+def test_rest_values_in_the_sheets_ranges(monkeypatch: pytest.MonkeyPatch) -> None:
+    rest, _, _, _ = squeeze("ball", "soft", 0.01, monkeypatch=monkeypatch)
+    f = rest[-1]
+    assert 800 <= f.raw_pdc <= 2700 and 1800 <= f.raw_tdc <= 3100
+    assert abs(np.mean([r.raw_pac for r in rest]) - 2048) < 20 and abs(f.raw_tac - 2048) < 20
+    assert np.all((1900 <= f.raw_electrodes) & (f.raw_electrodes <= 3700))
+    pac = np.concatenate([r.raw_pac for r in rest])
+    assert 0.5 < pac.std() < 5  # the sensor's noise, not a constant
+
+
+@pytest.mark.parametrize("offset_m", [(0.0, 0.0), (0.0, 0.008), (0.0, -0.008)])
+def test_pressing_raises_pdc_and_moves_the_nearest_electrodes_most(monkeypatch: pytest.MonkeyPatch,
+                                                                   offset_m: tuple[float, float]) -> None:
+    rest, pressed, _, centre = squeeze("ball", "soft", 2.0, offset_m=offset_m, monkeypatch=monkeypatch)
+    pdc0 = np.mean([f.pdc_pa for f in rest])
+    pdc1 = np.mean([f.pdc_pa for f in pressed[-30:]])
+    assert pdc1 - pdc0 > 5000  # 8 N over the skin's effective area: ~16 kPa
+    # a transient on contact in PAC (AC pressure), which then settles back towards mid-scale
+    pac = np.concatenate([f.pac_pa for f in pressed])
+    assert np.abs(pac).max() > 100 and abs(np.mean(np.concatenate([f.pac_pa for f in pressed[-20:]]))) < 50
+    assert centre is not None
+    d_counts = np.abs(electrodes(pressed[-30:]).mean(0) - electrodes(rest).mean(0))
+    pos = bt.electrode_positions_m()[:, :2]
+    dist = np.linalg.norm(pos - centre, axis=1)
+    changed_most = np.argsort(d_counts)[::-1][:2]
+    nearest = set(np.argsort(dist)[:4])
+    assert set(changed_most) <= nearest, (changed_most, np.argsort(dist)[:4], d_counts.round())
+    far = np.argsort(dist)[-6:]
+    assert d_counts[changed_most[0]] > 3 * d_counts[far].max()
+
+
+def test_cold_steel_cools_the_finger_faster_than_foam(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Objects at room temperature touching the heated finger: TDC falls and TAC rises above mid-scale (cooling),
+    far more on steel (high effusivity) than on foam."""
+    out = {}
+    for obj, state in (("dummy", "default"), ("ball", "soft")):
+        rest, pressed, _, _ = squeeze(obj, state, 6.0, force_n=10.0, monkeypatch=monkeypatch)
+        tdc0 = np.mean([f.tdc_c for f in rest])
+        tac0 = np.mean([f.tac_c_s for f in rest])
+        out[obj] = (np.mean([f.tdc_c for f in pressed[-50:]]) - tdc0,
+                    np.mean([f.tac_c_s for f in pressed[-200:]]) - tac0)
+    d_tdc_steel, d_tac_steel = out["dummy"]
+    d_tdc_foam, d_tac_foam = out["ball"]
+    assert d_tdc_steel < -0.02 and d_tac_steel < -0.003  # °C and °C/s: cooling
+    assert d_tdc_steel < 5 * d_tdc_foam and d_tac_steel < 5 * min(d_tac_foam, 0.0) - 0.002
