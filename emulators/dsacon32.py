@@ -47,7 +47,7 @@ class MatrixSpec:
     cells_x: int
     cells_y: int
     texel_mm: float
-    link: str
+    pad: str
     center_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     theta_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -76,7 +76,7 @@ def load_layout(name: str) -> Layout:
         raise ValueError(f"unknown DSACON32 layout {name!r}; known: {', '.join(data)} (in {LAYOUTS_FILE})")
     d = data[name]
     mats = tuple(MatrixSpec(m["name"], int(m["cells_x"]), int(m["cells_y"]), float(m.get("texel_mm", d["texel_mm"])),
-                            str(m.get("link", "")), tuple(m.get("center_mm", (0.0, 0.0, 0.0))),
+                            str(m.get("pad", "")), tuple(m.get("center_mm", (0.0, 0.0, 0.0))),
                             tuple(m.get("theta_rad", (0.0, 0.0, 0.0))))
                  for m in d["matrices"])
     return Layout(name, d["description"], d["sensor_descriptor"], mats, sensor)
@@ -473,18 +473,28 @@ class Dsacon32Firmware:
 
 # --- the rig binding ------------------------------------------------------------------------------------------------
 
-def _scene_pressures(world: Any, layout: Layout) -> PressureSource:
-    """Per-taxel contact pressure of each pad from the physics scene."""
+def _scene_pressures(world: Any, layout: Layout, gripper_pads: dict[str, str]) -> PressureSource:
+    """Per-taxel contact pressure (mean over each cell, Pa) of each matrix's pad in the physics scene."""
     scene = getattr(world, "scene", None)
-    if scene is None:
-        raise ValueError("the dsacon32 emulator needs a physics scene with its pads (emulators/scene.py) or a "
-                         "scripted `contact` option; this rig has no scene")
-    fn = getattr(scene, "tactile_pressure_pa", None)
-    if fn is None:
-        raise ValueError(f"the scene {type(scene).__name__} offers no tactile_pressure_pa(pad_name)")
+    gripper = getattr(scene, "gripper", None)
+    if gripper is None:
+        raise ValueError("the dsacon32 emulator reads the pads of the scene's gripper, and this rig's [scene] has "
+                         "no gripper; add one (e.g. gripper = \"three_finger_hand\") or a scripted `contact` option")
+    pads = []
+    for m in layout.matrices:
+        name = gripper_pads.get(m.name, m.pad)
+        pad = gripper.pads.get(name)
+        if pad is None:
+            raise ValueError(f"dsacon32 matrix {m.name} reads pad {name!r}, which gripper {gripper.name} lacks "
+                             f"(pads: {', '.join(gripper.pads)}); set the `pads` option")
+        if (pad.geometry.rows, pad.geometry.cols) != m.shape:
+            raise ValueError(f"pad {name} is {pad.geometry.rows}x{pad.geometry.cols} taxels, matrix {m.name} "
+                             f"{m.cells_y}x{m.cells_x}")
+        pads.append(pad)
 
     def images(t_s: float) -> list[np.ndarray]:
-        return [np.asarray(fn(m.name), np.float64) for m in layout.matrices]
+        return [np.asarray(pad.taxel_pressures_pa(), np.float64).reshape(pad.geometry.rows, pad.geometry.cols)
+                for pad in pads]
     return images
 
 
@@ -493,7 +503,8 @@ class Dsacon32Emulator(DeviceEmulator):
     """Rig device. Options: ``layout`` ("three-finger" | "sdh"), ``firmware`` (sw version, e.g. 268, 269, 288,
     400), ``serial``, ``baud``, ``boot_s``/``ready_s`` (power-up timing), ``clock_start_ms`` (device clock at power-on,
     e.g. near 2**32 to test the wrap), ``fullscale_encoding`` ("u32" | "f32"), ``contact`` (a table of
-    :class:`ScriptedPress` fields instead of the scene), ``sensor`` (overrides of the layout file's [sensor])."""
+    :class:`ScriptedPress` fields instead of the scene), ``sensor`` (overrides of the layout file's [sensor]),
+    ``pads`` ({matrix name: scene pad name} when the gripper names its pads differently)."""
 
     driver_type = "dsacon32"
 
@@ -501,7 +512,7 @@ class Dsacon32Emulator(DeviceEmulator):
         super().__init__(ctx)
         o = dict(ctx.options)
         known = {"layout", "firmware", "serial", "baud", "boot_s", "ready_s", "clock_start_ms", "fullscale_encoding",
-                 "contact", "sensor"}
+                 "contact", "sensor", "pads"}
         unknown = sorted(set(o) - known)
         if unknown:
             raise ValueError(f"dsacon32 {ctx.name}: unknown option(s) {', '.join(unknown)}; known: "
@@ -515,6 +526,7 @@ class Dsacon32Emulator(DeviceEmulator):
                             {**layout.sensor, **{k: float(v) for k, v in o["sensor"].items()}})
         self.layout = layout
         self.baud = int(o.get("baud", 115200))
+        self.gripper_pads = {str(k): str(v) for k, v in dict(o.get("pads", {})).items()}
         self.press: ScriptedPress | None = None
         if "contact" in o:
             spec = dict(o["contact"])
@@ -537,7 +549,7 @@ class Dsacon32Emulator(DeviceEmulator):
         if self.press is not None:
             press, specs, rng = self.press, self.layout.matrices, self.ctx.rng
             return lambda t: press.images(t, specs, rng)
-        return _scene_pressures(self.world, self.layout)
+        return _scene_pressures(self.world, self.layout, self.gripper_pads)
 
     def start(self) -> None:
         t = self.world.time_s
