@@ -104,8 +104,8 @@ def test_driver_runs_the_tactile_test_from_another_process(tmp_path: Path, link:
     def one(i: int, obj: str, state: str) -> None:
         try:
             sets = rig_sets(obj, state, link)
-            if link == "can":
-                sets.append(f'gripper.can_channel="239.74.164.{10 + i}"')
+            if link == "can":  # two grippers on one bus at a time: distinct node ids, as on a real bus
+                sets += [f'gripper.can_channel="239.74.164.10"', f"gripper.can_node={1 + i}"]
             proc, ports = _emulate(tmp_path, f"{obj}-{state}", sets, speed)
             try:
                 res, health = _run_test(ports)
