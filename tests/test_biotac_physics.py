@@ -59,11 +59,10 @@ def test_pressing_raises_pdc_and_moves_the_nearest_electrodes_most(monkeypatch: 
     d_counts = np.abs(electrodes(pressed[-30:]).mean(0) - electrodes(rest).mean(0))
     pos = bt.electrode_positions_m()[:, :2]
     dist = np.linalg.norm(pos - centre, axis=1)
-    changed_most = np.argsort(d_counts)[::-1][:2]
-    nearest = set(np.argsort(dist)[:4])
-    assert set(changed_most) <= nearest, (changed_most, np.argsort(dist)[:4], d_counts.round())
-    far = np.argsort(dist)[-6:]
-    assert d_counts[changed_most[0]] > 3 * d_counts[far].max()
+    order = np.argsort(dist)
+    assert int(np.argmax(d_counts)) in order[:2], (np.argmax(d_counts), order[:4], d_counts.round())
+    assert d_counts.max() > 3 * d_counts[order[-6:]].max()
+    assert d_counts[order[:3]].mean() > 2 * d_counts[order[-6:]].mean()
 
 
 def test_cold_steel_cools_the_finger_faster_than_foam(monkeypatch: pytest.MonkeyPatch) -> None:
