@@ -15,7 +15,7 @@ from touchstack.emulators.rig import Rig
 
 def test_pyserial_reads_stream_and_gets_answers(tmp_path):
     rig = rig_dict(counter={"emulator": "test-counter", "rate_hz": 200})
-    with Rig(rig, seed=1, speed=None, device_dir=tmp_path) as r:
+    with Rig(rig, seed=1, speed=1.0, device_dir=tmp_path):  # real time: a 200 Hz stream a host can keep up with
         link = tmp_path / "counter"
         assert link.is_symlink() and os.readlink(link).startswith("/dev/pts/")
         with serial.Serial(str(link), 115200, timeout=2) as s:
