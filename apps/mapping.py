@@ -120,6 +120,8 @@ GRIPPER_COMMANDS = (
     CommandSpec("effort", FLOAT64, "squeeze with this grip force (N)",
                 lambda g, msg: (g.command_effort(float(msg.data)), "squeezing")[1]),
     CommandSpec("close", FLOAT64, "close with this grip force (N); NaN means the gripper's max_effort_n", _close),
+    CommandSpec("effort_limit", FLOAT64, "cap the grip force of every following motion (N)",
+                lambda g, msg: (g.set_effort_limit(float(msg.data)), "limited")[1]),
     CommandSpec("open", EMPTY, "open fully", lambda g, msg: (g.open_jaws(), "opening")[1]),
     CommandSpec("stop", EMPTY, "stop moving", lambda g, msg: (g.stop_motion(), "stopped")[1]),
 )

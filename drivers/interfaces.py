@@ -115,6 +115,12 @@ class Gripper(Streaming[O, GripperState]):
     @abc.abstractmethod
     def stop_motion(self) -> None: ...
 
+    def set_effort_limit(self, effort_n: float) -> None:
+        """Cap the grip force every following motion may use, velocity and position moves included (a velocity
+        approach that must not push harder than a probing force). Drivers whose device has such a limit override
+        this; the rest cannot make that promise and say so."""
+        raise NotImplementedError(f"{self.type_name}: this gripper has no settable effort limit")
+
     def open_jaws(self) -> None:
         self.command_position(self.limits.max_position_m)
 
