@@ -127,8 +127,10 @@ def _plot(path: Path, t: np.ndarray, forces: np.ndarray, peak: int, title: str) 
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 4.5))
+    colors = plt.get_cmap("tab20").colors  # type: ignore[attr-defined]
     for j in range(forces.shape[1]):
-        ax.plot(t, forces[:, j], lw=1.2, ls="-" if j < 7 else "--", label=f"{'ab'[j // 7]}{j % 7}")
+        ax.plot(t, forces[:, j], lw=1.2, ls="-" if j < 7 else "--", color=colors[(j % 7) * 2 + j // 7],
+                label=f"{'ab'[j // 7]}{j % 7}")
     ax.axvline(t[peak], color="k", lw=0.8, alpha=0.6)
     ax.set_xlabel("device time (s)")
     ax.set_ylabel("contact force (N)")
