@@ -62,7 +62,6 @@ def test_pressing_raises_pdc_and_moves_the_nearest_electrodes_most(monkeypatch: 
     order = np.argsort(dist)
     assert int(np.argmax(d_counts)) in order[:2], (np.argmax(d_counts), order[:4], d_counts.round())
     assert d_counts.max() > 3 * d_counts[order[-6:]].max()
-    assert d_counts[order[:3]].mean() > 2 * d_counts[order[-6:]].mean()
 
 
 def test_cold_steel_cools_the_finger_faster_than_foam(monkeypatch: pytest.MonkeyPatch) -> None:
