@@ -246,3 +246,65 @@ def test_can_commands_share_the_handlers() -> None:
     assert len(samples) == 11 and asm.incomplete == 0  # t = 1 ms, 10 ms, ..., 100 ms
     fw.on_can(c.can_id(c.FN_COMMAND, 2), c.CanCommand(0x01, 5).pack())  # another node's command: ignored
     assert c.split_can_id(sent[-1][0]) != (c.FN_REPLY, 2)
+
+
+def _squeeze_sum(b: Bench) -> float:
+    """Close on the spring with 6 N, read the taxel sum, open again."""
+    b.ask("CLOSE 6")
+    b.run(2.0)
+    b.type("GET\r\n")
+    f = [x for x in b.lines() if isinstance(x, c.Sample)][-1]
+    b.ask("OPEN")
+    b.run(1.5)
+    return sum(f.taxels_mn) / 1000.0
+
+
+def test_drift_is_off_by_default_and_seed_002_like_when_on() -> None:
+    steady = Bench(SpringPlant(width_m=0.05, stiffness_n_m=3000.0, opening_m=0.08))
+    first = [_squeeze_sum(steady) for _ in range(8)]
+    assert np.ptp(first) < 0.2  # repeatable squeezes: noise only (σ of a 14-taxel sum ≈ 28 mN)
+    drifting = Bench(SpringPlant(width_m=0.05, stiffness_n_m=3000.0, opening_m=0.08), drift=True)
+    sums = [_squeeze_sum(drifting) for _ in range(8)]
+    # the same squeeze reads lower with use (pad wear) and with the board warming up (sensitivity per kelvin)
+    assert sums[-1] < sums[0] - 0.2
+    drifting.run(0.05)
+    drifting.type("GET\r\n")
+    idle = [x for x in drifting.lines() if isinstance(x, c.Sample)][-1]
+    steady.run(0.05)
+    steady.type("GET\r\n")
+    idle_steady = [x for x in steady.lines() if isinstance(x, c.Sample)][-1]
+    # 28 s after power-on the board is ~0.7 K warmer: unloaded taxels read ~2 counts (~10 mN) above zero
+    assert np.mean(idle.taxels_mn) > 6 > abs(np.mean(idle_steady.taxels_mn))
+    drifting.ask("TARE")  # what the seed's users had to do: re-zero (and recalibrate) before each session
+    drifting.run(0.05)
+    drifting.type("GET\r\n")
+    after = [x for x in drifting.lines() if isinstance(x, c.Sample)][-1]
+    assert abs(np.mean(after.taxels_mn)) < 10
+
+
+def test_cal_ref_sets_a_gain_from_a_known_load() -> None:
+    b = Bench(SpringPlant(width_m=0.05, stiffness_n_m=3000.0, opening_m=0.08))
+    b.run(0.05)
+    b.ask("TARE")
+    b.ask("CLOSE 4")
+    b.run(1.0)
+    true_n = 4.0 * 0.3  # the spring plant puts 30 % of the grip on taxel 3
+    r = b.ask(f"CAL REF 3 {true_n}")
+    assert isinstance(r, c.Reply)
+    b.run(0.01)
+    b.type("GET\r\n")
+    f = [x for x in b.lines() if isinstance(x, c.Sample)][-1]
+    assert f.taxels_mn[3] == pytest.approx(true_n * 1000, rel=0.03)
+    b.type("CAL\r\n")
+    infos = [x for x in b.lines() if isinstance(x, c.Info)]
+    assert len(infos) == 14 and f"{float(r.values[1]):.4f}" in infos[3].text
+    assert isinstance(b.ask("CAL RESET"), c.Reply)
+
+
+def test_home_zeroes_the_encoder_at_the_closed_stop() -> None:
+    b = Bench(SpringPlant(width_m=0.0, opening_m=0.01))
+    b.fw._home_offset_m = 0.002  # as if the encoder had slipped by 2 mm
+    b.ask("HOME")
+    b.run(3.0)
+    assert b.fw.mode == "idle"
+    assert b.fw.opening_m() == pytest.approx(b.plant.x, abs=5e-4)
