@@ -6,8 +6,8 @@ x along columns, y along rows. "Bottom" of the sensor is the last row (largest y
 
 Area. A resistive cell reads the mean pressure over its area, so a cell half covered by a contact at pressure p reads
 p/2. The effective contact area is therefore Σ A_cell · min(1, p_i / p_full), where p_full is the pressure of fully
-covered cells, estimated as the median over contact cells whose in-pad 4-neighbours are all in contact (the maximum
-when no such interior cell exists, e.g. a contact line thinner than a cell). ``mask_area_m2`` is the plain cell count.
+covered cells, estimated as the median over interior cells — cells whose in-pad 4-neighbours all carry at least half the peak
+pressure — or the maximum when there is none (a contact line about a cell wide or thinner). ``mask_area_m2`` is the plain cell count.
 
 Edge line. For a line-like contact (a book's top edge on the fingertip) the principal axis of the coverage-weighted
 cell centres; for a wide one (a 1 cm bar across the pad) the direction of the contact's straight boundaries. It passes
@@ -33,6 +33,8 @@ BoolArray = NDArray[np.bool_]
 
 #: default contact threshold: 1 kPa, about 4 % of the emulated DSA cell's half-scale pressure
 DEFAULT_THRESHOLD_PA = 1_000.0
+#: cells at or above this fraction of the peak pressure are candidates for the fully-covered interior
+STRONG_FRACTION = 0.5
 #: a contact with interior cells is still treated as a line (principal axis) above this elongation
 LINE_ELONGATION_NO_INTERIOR = 4.0
 
@@ -113,7 +115,9 @@ def contact_features(pressure_pa: NDArray[np.floating], pitch_m: tuple[float, fl
         return ContactFeatures(mask, 0.0, 0.0, 0.0, 0.0, float(max(p.max(initial=0.0), 0.0)), nan2, math.nan, nan2,
                                math.nan, (0.0, 0.0, 0.0, 0.0), centre)
     pc = np.where(mask, p, 0.0)
-    inner = _interior(mask)
+    # interior cells: their neighbours carry at least half the peak too (a low threshold would let the elastomer's
+    # spread around a thin line count as contact and make the line's own partly covered cells look interior)
+    inner = _interior(pc >= STRONG_FRACTION * pc.max())
     p_full = float(np.median(pc[inner])) if inner.any() else float(pc.max())
     coverage = np.clip(pc / p_full, 0.0, 1.0)
     area = float(coverage.sum() * cell_area)
