@@ -1,0 +1,422 @@
+"""Haptic adjective classifiers of seed 001 (Chu et al., PHAC-2) §6: per-adjective linear SVMs and MKL.
+
+Four classifiers per adjective, all linear SVMs on standardised features:
+  static   (188 static features),  dynamic (16 HMM log-likelihoods),
+  combined (the two vectors concatenated), mkl (K = a*Ks + (1-a)*Kd, a and C by grid search).
+With Ks = S S^T / p_s and Kd = D D^T / p_d (trace-normalised linear kernels), all four are one kernel family:
+static is a = 1, dynamic a = 0, combined a = p_s / (p_s + p_d) (concatenation gives S S^T + D D^T), and MKL searches a.
+So one cross-validated grid over (a, C, threshold) serves all four, each restricted to its own a values.
+
+Every hyperparameter (C, a and the decision threshold) is chosen by cross-validation inside the training data, with
+validation folds drawn by the seed's own object-wise rule (eq. 1: ceil(10 %) of positive and of negative objects, all
+trials of an object on one side; one-positive adjectives split that object's trials in half). The score is the mean
+validation F1, the metric the seed reports. Class imbalance: balanced class weights plus the CV-chosen threshold.
+
+A fitted linear kernel SVM collapses to a weight vector over the standardised features, so models save as small
+arrays. Pure numpy/sklearn.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Callable, Iterator, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+KINDS: tuple[str, ...] = ("static", "dynamic", "combined", "mkl")
+MODEL_FORMAT = "touchstack.adjectives/1"
+
+
+def seed_reference() -> dict:
+    """Seed 001's published figures (Table 8) and protocol constants, from perception/data/seed001_adjectives.json."""
+    text = resources.files("touchstack.perception.data").joinpath("seed001_adjectives.json").read_text()
+    return dict(json.loads(text))
+
+
+EXCLUDED_FROM_MEANS: tuple[str, ...] = tuple(seed_reference()["excluded_from_means"])
+
+
+# ---------------------------------------------------------------- feature files (the PHAC-2 key layout)
+
+@dataclass(frozen=True)
+class AdjectiveData:
+    """One adjective's trials: static (n, p_s), dynamic (n, p_d), labels 0/1, object ids, trial names."""
+
+    static: Array
+    dynamic: Array
+    labels: NDArray[np.int64]
+    object_ids: NDArray[np.int64]
+    trials: NDArray[np.str_]
+
+    def __post_init__(self) -> None:
+        n = len(self.labels)
+        for name in ("static", "dynamic", "object_ids", "trials"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"AdjectiveData.{name} has {len(getattr(self, name))} rows, labels have {n}")
+
+    def subset(self, mask: NDArray[np.bool_] | NDArray[np.int64]) -> "AdjectiveData":
+        return AdjectiveData(self.static[mask], self.dynamic[mask], self.labels[mask], self.object_ids[mask],
+                             self.trials[mask])
+
+
+def load_feature_file(path: str | Path) -> dict[str, AdjectiveData]:
+    """Read a feature file in phac2_train.npz's layout: ``adjectives`` plus ``<A>__static``, ``<A>__dynamic``,
+    ``<A>__labels``, ``<A>__object_ids``, ``<A>__trials`` per adjective A."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"feature file {p} not found (expected an .npz in phac2_train.npz's key layout)")
+    with np.load(p, allow_pickle=False) as z:
+        if "adjectives" not in z.files:
+            raise ValueError(f"{p} has no 'adjectives' array; is it a PHAC-2-layout feature file? keys: {z.files[:6]}")
+        out: dict[str, AdjectiveData] = {}
+        for a in (str(x) for x in z["adjectives"]):
+            keys = [f"{a}__{k}" for k in ("static", "dynamic", "labels", "object_ids", "trials")]
+            missing = [k for k in keys if k not in z.files]
+            if missing:
+                raise ValueError(f"{p}: adjective {a!r} lacks {missing}")
+            out[a] = AdjectiveData(np.asarray(z[keys[0]], float), np.asarray(z[keys[1]], float),
+                                   np.asarray(z[keys[2]]).astype(np.int64), np.asarray(z[keys[3]]).astype(np.int64),
+                                   np.asarray(z[keys[4]]).astype(str))
+    return out
+
+
+def save_feature_file(path: str | Path, data: Mapping[str, AdjectiveData], **extra: NDArray) -> None:
+    """Write adjective data in the PHAC-2 layout (so rig recordings and published features share every tool)."""
+    arrays: dict[str, NDArray] = {"adjectives": np.array(list(data), dtype=str), **extra}
+    for a, d in data.items():
+        arrays.update({f"{a}__static": d.static, f"{a}__dynamic": d.dynamic, f"{a}__labels": d.labels,
+                       f"{a}__object_ids": d.object_ids, f"{a}__trials": d.trials})
+    np.savez_compressed(Path(path), **arrays)  # type: ignore[arg-type]
+
+
+def file_digest(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+# ---------------------------------------------------------------- the object-wise split (seed eq. 1)
+
+def object_labels(labels: NDArray, object_ids: NDArray) -> dict[int, int]:
+    """Each object's label (majority over its trials; PHAC-2 labels are per object, so all agree)."""
+    return {int(o): int(np.mean(labels[object_ids == o]) > 0.5) for o in np.unique(object_ids)}
+
+
+def seed_split(labels: NDArray, object_ids: NDArray, rng: np.random.Generator,
+               test_fraction: float = 0.1) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Seed 001 §4.3: test set = ceil(0.1 y) positive objects and ceil(0.1 y) negative objects (eq. 1, y counted
+    separately for each), drawn without replacement; all trials of an object fall on one side. With one positive
+    object, its trials are split in half (the seed's 5 + 5) and the negatives by eq. 1. Returns (train, test) masks."""
+    labels = np.asarray(labels)
+    object_ids = np.asarray(object_ids)
+    ol = object_labels(labels, object_ids)
+    pos = np.array(sorted(o for o, v in ol.items() if v == 1))
+    neg = np.array(sorted(o for o, v in ol.items() if v == 0))
+    if len(pos) == 0 or len(neg) == 0:
+        raise ValueError(f"seed_split needs positive and negative objects; got {len(pos)} positive, {len(neg)} negative")
+    n_neg = math.ceil(test_fraction * len(neg))
+    if len(neg) - n_neg < 1:
+        raise ValueError(f"only {len(neg)} negative object(s): none would be left to train on")
+    test = np.isin(object_ids, rng.choice(neg, n_neg, replace=False))
+    if len(pos) == 1:
+        rows = rng.permutation(np.flatnonzero(object_ids == pos[0]))
+        if len(rows) < 2:
+            raise ValueError(f"the only positive object {pos[0]} has {len(rows)} trial; need 2 to split by trial")
+        test[rows[: len(rows) // 2]] = True
+    else:
+        test |= np.isin(object_ids, rng.choice(pos, math.ceil(test_fraction * len(pos)), replace=False))
+    return ~test, test
+
+
+# ---------------------------------------------------------------- preprocessing
+
+def signed_log(x: Array) -> Array:
+    """sign(x) log(1 + |x|): tames the static features' range (PAC energy spans ~1e-1..1e12) before scaling."""
+    return np.sign(x) * np.log1p(np.abs(x))
+
+
+@dataclass
+class Scaler:
+    """Optional signed-log, then z-score with training mean/std, clipped to +-clip sd; NaN (a channel not recorded)
+    maps to 0, the training mean."""
+
+    mean: Array
+    std: Array
+    log: bool
+    clip: float = 6.0
+
+    @classmethod
+    def fit(cls, x: Array, log: bool, clip: float = 6.0) -> "Scaler":
+        z = signed_log(x) if log else np.asarray(x, float)
+        mu = np.nanmean(z, axis=0) if len(z) else np.zeros(z.shape[1])
+        sd = np.nanstd(z, axis=0)
+        mu = np.nan_to_num(mu)
+        sd = np.where(np.isfinite(sd) & (sd > 1e-12), sd, 1.0)
+        return cls(mu, sd, log, clip)
+
+    def __call__(self, x: Array) -> Array:
+        z = signed_log(x) if self.log else np.asarray(x, float)
+        return np.nan_to_num(np.clip((z - self.mean) / self.std, -self.clip, self.clip))
+
+
+# ---------------------------------------------------------------- hyperparameter search
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Grids and CV settings. Defaults: C over 1e-3..10 in half decades, a over 0..1 in quarters (plus the combined
+    point), decision thresholds in SVM margin units, 8 seed-rule validation splits (9 x 6 x 8 = 432 SVM fits per
+    adjective, which keeps a full training run within a few minutes on 2 cores)."""
+
+    c_grid: tuple[float, ...] = tuple(float(c) for c in np.logspace(-3, 1, 9))
+    a_grid: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+    thresholds: tuple[float, ...] = tuple(float(t) for t in np.round(np.linspace(-1.5, 1.0, 26), 3))
+    n_splits: int = 8
+    seed: int = 0
+    log_static: bool = True
+    log_dynamic: bool = False
+
+
+def f1_at_thresholds(dec: Array, y: NDArray, thr: Array) -> Array:
+    """F1 of ``dec > t`` against y for every t in thr (0 where there is no true positive)."""
+    p = dec[None, :] > thr[:, None]
+    pos = y == 1
+    tp = (p & pos).sum(1)
+    fp = (p & ~pos).sum(1)
+    fn = (~p & pos).sum(1)
+    return np.where(tp > 0, 2 * tp / np.maximum(2 * tp + fp + fn, 1), 0.0)
+
+
+def _fit_svc(k: Array, y: NDArray, c: float):  # type: ignore[no-untyped-def]
+    from sklearn.svm import SVC
+
+    return SVC(kernel="precomputed", C=c, class_weight="balanced").fit(k, y)
+
+
+@dataclass
+class LinearAdjectiveModel:
+    """One adjective, one classifier kind: decision = w_s . S(x) + w_d . D(x) + b, predicted positive if > threshold."""
+
+    kind: str
+    a: float
+    c: float
+    threshold: float
+    w_static: Array
+    w_dynamic: Array
+    bias: float
+    cv_f1: float
+
+    def decision(self, s: Array, d: Array) -> Array:
+        return s @ self.w_static + d @ self.w_dynamic + self.bias
+
+    def hyperparameters(self) -> dict[str, float]:
+        return {"a": self.a, "C": self.c, "threshold": self.threshold, "cv_f1": self.cv_f1}
+
+
+@dataclass
+class AdjectiveClassifiers:
+    """The four classifiers of one adjective with the scalers they share."""
+
+    adjective: str
+    static_scaler: Scaler
+    dynamic_scaler: Scaler
+    models: dict[str, LinearAdjectiveModel]
+    n_train_trials: int = 0
+    n_train_positive_objects: int = 0
+
+    def decision(self, kind: str, static: Array, dynamic: Array) -> Array:
+        return self.models[kind].decision(self.static_scaler(static), self.dynamic_scaler(dynamic))
+
+    def predict(self, kind: str, static: Array, dynamic: Array) -> NDArray[np.bool_]:
+        return self.decision(kind, static, dynamic) > self.models[kind].threshold
+
+
+def a_values(kind: str, cfg: TrainConfig, p_static: int, p_dynamic: int) -> tuple[float, ...]:
+    """The kernel mixing values each classifier kind may use (see the module docstring)."""
+    if kind == "static":
+        return (1.0,)
+    if kind == "dynamic":
+        return (0.0,)
+    if kind == "combined":
+        return (p_static / (p_static + p_dynamic),)
+    return cfg.a_grid
+
+
+def train_adjective(name: str, data: AdjectiveData, cfg: TrainConfig = TrainConfig(),
+                    kinds: Sequence[str] = KINDS) -> AdjectiveClassifiers:
+    """Fit the scalers and, for each kind, choose (a, C, threshold) by mean F1 over ``cfg.n_splits`` seed-rule
+    validation splits of ``data`` (objects only; nothing outside ``data`` is seen), then refit on all of ``data``."""
+    y = data.labels
+    if y.min() == y.max():
+        raise ValueError(f"adjective {name!r}: training data has only label {y[0]}; need positives and negatives")
+    ss = Scaler.fit(data.static, cfg.log_static)
+    sd = Scaler.fit(data.dynamic, cfg.log_dynamic)
+    s, d = ss(data.static), sd(data.dynamic)
+    ps, pd = s.shape[1], d.shape[1]
+    ks, kd = s @ s.T / ps, d @ d.T / pd
+    rng = np.random.default_rng([cfg.seed, int.from_bytes(name.encode()[:8].ljust(8, b"\0"), "little")])
+    folds = [seed_split(y, data.object_ids, rng) for _ in range(cfg.n_splits)]
+    folds = [(np.flatnonzero(tr), np.flatnonzero(te)) for tr, te in folds]
+    thr = np.asarray(cfg.thresholds, float)
+    grid_a = sorted({a for k in kinds for a in a_values(k, cfg, ps, pd)})
+    # mean validation F1 for each (a, C, threshold)
+    score = np.zeros((len(grid_a), len(cfg.c_grid), len(thr)))
+    for i, a in enumerate(grid_a):
+        k = a * ks + (1 - a) * kd
+        for j, c in enumerate(cfg.c_grid):
+            for tr, te in folds:
+                m = _fit_svc(k[np.ix_(tr, tr)], y[tr], c)
+                score[i, j] += f1_at_thresholds(m.decision_function(k[np.ix_(te, tr)]), y[te], thr)
+    score /= len(folds)
+    models: dict[str, LinearAdjectiveModel] = {}
+    for kind in kinds:
+        ia = [grid_a.index(a) for a in a_values(kind, cfg, ps, pd)]
+        sub = score[ia]
+        best = sub.max()
+        # ties: the smallest a index, then the smallest C (strongest regularisation), then the median tied threshold
+        i, j = next((i, j) for i in range(sub.shape[0]) for j in range(sub.shape[1]) if sub[i, j].max() == best)
+        tied = np.flatnonzero(sub[i, j] == best)
+        t = float(thr[tied[len(tied) // 2]])
+        a, c = grid_a[ia[i]], float(cfg.c_grid[j])
+        m = _fit_svc(a * ks + (1 - a) * kd, y, c)
+        coef = m.dual_coef_[0]
+        sv = m.support_
+        models[kind] = LinearAdjectiveModel(kind, a, c, t, (a / ps) * (coef @ s[sv]), ((1 - a) / pd) * (coef @ d[sv]),
+                                            float(m.intercept_[0]), float(best))
+    n_pos = sum(object_labels(y, data.object_ids).values())
+    return AdjectiveClassifiers(name, ss, sd, models, len(y), n_pos)
+
+
+def train_all(data: Mapping[str, AdjectiveData], cfg: TrainConfig = TrainConfig(), n_jobs: int = 1,
+              adjectives: Sequence[str] | None = None) -> Iterator[AdjectiveClassifiers]:
+    """Train every adjective (in parallel over ``n_jobs`` processes); yields each as it finishes (for progress)."""
+    names = list(adjectives) if adjectives is not None else list(data)
+    unknown = [a for a in names if a not in data]
+    if unknown:
+        raise KeyError(f"adjective(s) {unknown} not in the feature file; it has {list(data)}")
+    if n_jobs == 1:
+        for a in names:
+            yield train_adjective(a, data[a], cfg)
+        return
+    from sklearn.utils.parallel import Parallel, delayed
+
+    par = Parallel(n_jobs=n_jobs, return_as="generator_unordered")
+    yield from par(delayed(train_adjective)(a, data[a], cfg) for a in names)
+
+
+# ---------------------------------------------------------------- evaluation
+
+def prf(y: NDArray, p: NDArray[np.bool_]) -> dict[str, float]:
+    """Precision, recall, F1 (Table 7), 0 where undefined."""
+    y = np.asarray(y) == 1
+    tp = int(np.sum(p & y))
+    fp = int(np.sum(p & ~y))
+    fn = int(np.sum(~p & y))
+    prec = tp / (tp + fp) if tp + fp else 0.0
+    rec = tp / (tp + fn) if tp + fn else 0.0
+    f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+    return {"precision": prec, "recall": rec, "f1": f1}
+
+
+def evaluate(models: Mapping[str, AdjectiveClassifiers], data: Mapping[str, AdjectiveData],
+             kinds: Sequence[str] = KINDS) -> dict:
+    """Per adjective and kind P/R/F1 on ``data``, plus the means over the adjectives the seed averages (all but nice,
+    sticky, unpleasant). Adjectives in ``data`` without a model are an error (name them)."""
+    missing = [a for a in data if a not in models]
+    if missing:
+        raise KeyError(f"no trained model for adjective(s) {missing}; the model has {sorted(models)}")
+    per: dict[str, dict] = {}
+    for a, d in data.items():
+        m = models[a]
+        if d.static.shape[1] != len(m.static_scaler.mean) or d.dynamic.shape[1] != len(m.dynamic_scaler.mean):
+            raise ValueError(f"adjective {a!r}: file has {d.static.shape[1]} static / {d.dynamic.shape[1]} dynamic "
+                             f"features, the model was trained on {len(m.static_scaler.mean)} / "
+                             f"{len(m.dynamic_scaler.mean)}")
+        per[a] = {k: prf(d.labels, m.predict(k, d.static, d.dynamic)) for k in kinds}
+        per[a]["n_trials"] = int(len(d.labels))
+        per[a]["n_positive_trials"] = int(d.labels.sum())
+    return {"means": mean_scores(per, kinds), "per_adjective": per,
+            "averaged_over": [a for a in per if a not in EXCLUDED_FROM_MEANS]}
+
+
+def mean_scores(per: Mapping[str, Mapping], kinds: Sequence[str] = KINDS) -> dict[str, dict[str, float]]:
+    names = [a for a in per if a not in EXCLUDED_FROM_MEANS]
+    if not names:
+        return {k: {"precision": float("nan"), "recall": float("nan"), "f1": float("nan")} for k in kinds}
+    return {k: {m: float(np.mean([per[a][k][m] for a in names])) for m in ("precision", "recall", "f1")}
+            for k in kinds}
+
+
+def nested_evaluate(data: Mapping[str, AdjectiveData], repeats: int = 1, seed: int = 1000,
+                    cfg: TrainConfig = TrainConfig(), n_jobs: int = 1,
+                    on_result: Callable[[int, str], None] | None = None) -> dict:
+    """Generalisation estimate inside one file: for each repeat and adjective, carve an outer test split by the seed's
+    rule (eq. 1), train on the rest exactly as ``train_all`` does (its inner CV never sees the outer test objects),
+    and evaluate on the outer test objects. Returns per-repeat results and their means."""
+    runs = []
+    for r in range(repeats):
+        rng = np.random.default_rng([seed, r])
+        splits = {a: seed_split(d.labels, d.object_ids, rng) for a, d in data.items()}
+        train = {a: data[a].subset(tr) for a, (tr, _) in splits.items()}
+        test = {a: data[a].subset(te) for a, (_, te) in splits.items()}
+        models = {}
+        for m in train_all(train, cfg, n_jobs):
+            models[m.adjective] = m
+            if on_result:
+                on_result(r, m.adjective)
+        res = evaluate(models, test)
+        res["hyperparameters"] = {a: {k: m.models[k].hyperparameters() for k in m.models} for a, m in models.items()}
+        runs.append(res)
+    kinds = list(runs[0]["means"])
+    means = {k: {m: float(np.mean([r["means"][k][m] for r in runs])) for m in ("precision", "recall", "f1")}
+             for k in kinds}
+    sd = {k: float(np.std([r["means"][k]["f1"] for r in runs])) for k in kinds}
+    return {"means": means, "f1_sd_over_repeats": sd, "repeats": runs}
+
+
+# ---------------------------------------------------------------- save / load
+
+def save_models(directory: str | Path, models: Mapping[str, AdjectiveClassifiers], meta: Mapping | None = None) -> None:
+    """MODEL_DIR/models.npz (arrays) + MODEL_DIR/models.json (hyperparameters, CV scores, provenance)."""
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    arrays: dict[str, Array] = {}
+    info: dict[str, dict] = {}
+    for a, m in models.items():
+        for tag, sc in (("static", m.static_scaler), ("dynamic", m.dynamic_scaler)):
+            arrays[f"{a}__{tag}_mean"], arrays[f"{a}__{tag}_std"] = sc.mean, sc.std
+        entry: dict = {"n_train_trials": m.n_train_trials, "n_train_positive_objects": m.n_train_positive_objects,
+                       "log_static": m.static_scaler.log, "log_dynamic": m.dynamic_scaler.log,
+                       "clip": m.static_scaler.clip, "models": {}}
+        for k, lm in m.models.items():
+            arrays[f"{a}__{k}__w_static"], arrays[f"{a}__{k}__w_dynamic"] = lm.w_static, lm.w_dynamic
+            entry["models"][k] = {"bias": lm.bias, **lm.hyperparameters()}
+        info[a] = entry
+    np.savez(out / "models.npz", **arrays)  # type: ignore[arg-type]
+    doc = {"format": MODEL_FORMAT, "adjectives": info, "meta": dict(meta or {})}
+    (out / "models.json").write_text(json.dumps(doc, indent=1))
+
+
+def load_models(directory: str | Path) -> tuple[dict[str, AdjectiveClassifiers], dict]:
+    d = Path(directory)
+    jf, nf = d / "models.json", d / "models.npz"
+    if not jf.is_file() or not nf.is_file():
+        raise FileNotFoundError(f"{d} is not a model directory (needs models.json and models.npz; "
+                                f"make one with `touchstack adjectives train`)")
+    doc = json.loads(jf.read_text())
+    if doc.get("format") != MODEL_FORMAT:
+        raise ValueError(f"{jf}: format {doc.get('format')!r}, expected {MODEL_FORMAT!r}")
+    out: dict[str, AdjectiveClassifiers] = {}
+    with np.load(nf, allow_pickle=False) as z:
+        for a, e in doc["adjectives"].items():
+            ss = Scaler(z[f"{a}__static_mean"], z[f"{a}__static_std"], bool(e["log_static"]), float(e["clip"]))
+            sd = Scaler(z[f"{a}__dynamic_mean"], z[f"{a}__dynamic_std"], bool(e["log_dynamic"]), float(e["clip"]))
+            ms = {k: LinearAdjectiveModel(k, float(v["a"]), float(v["C"]), float(v["threshold"]),
+                                          z[f"{a}__{k}__w_static"], z[f"{a}__{k}__w_dynamic"], float(v["bias"]),
+                                          float(v["cv_f1"])) for k, v in e["models"].items()}
+            out[a] = AdjectiveClassifiers(a, ss, sd, ms, int(e["n_train_trials"]), int(e["n_train_positive_objects"]))
+    return out, dict(doc.get("meta", {}))

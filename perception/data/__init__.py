@@ -1,0 +1,1 @@
+"""Reference data for touchstack.perception (published figures the perception code reports against)."""
