@@ -1,22 +1,22 @@
 """A second process for bus tests: publishes gripper JointState messages (through the node's real family mapping and
 StreamPublisher) on an explicit tcp endpoint with scouting off. Not collected by pytest (no test_ prefix).
 
-    python tests/bus_peer.py --listen tcp/127.0.0.1:PORT --count N [--skip K] [--period S]
+    python tests/bus_peer.py --listen tcp/127.0.0.1:PORT [--skip-every K] [--period S]
 
-Message i carries opening 0.001*i m, rate -0.01 m/s, effort 0.5*i N at device time 10 + 0.01*i s. ``--skip K``
-leaves out message K (its sequence number is still used), so subscribers must count one gap.
-It waits until a subscriber matches, publishes, then stays up until its stdin closes (or --linger seconds).
+Message seq carries opening 0.001*seq m, rate -0.01 m/s, effort 0.5*seq N at device time 10 + 0.01*seq s. With
+``--skip-every K`` the messages with seq % K == K - 1 are left out (their sequence numbers still used), as if the bus
+had dropped them, so subscribers must count those gaps. It publishes continuously, every --period seconds, until its
+stdin closes (or --linger seconds pass): a subscriber joins whenever it is ready and checks the window it saw, so the
+tests do not depend on when zenoh has propagated the subscription.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import socket
 import subprocess
 import sys
 import threading
-import time
 
 from touchstack.apps import bus, messages
 from touchstack.apps.mapping import Context, frame_messages
@@ -52,39 +52,43 @@ def stop_peer(proc: subprocess.Popen[str]) -> None:
         proc.wait()
 
 
+def expected_skips(first: int, last: int, every: int) -> set[int]:
+    return {q for q in range(first, last + 1) if every and q % every == every - 1}
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument("--listen", required=True)
     p.add_argument("--rig", default="testrig")
     p.add_argument("--device", default="gripper")
-    p.add_argument("--count", type=int, default=5)
-    p.add_argument("--skip", type=int, default=-1)
+    p.add_argument("--skip-every", type=int, default=0)
     p.add_argument("--period", type=float, default=0.02)
-    p.add_argument("--linger", type=float, default=30.0)
+    p.add_argument("--linger", type=float, default=60.0)
     a = p.parse_args()
     session = bus.open_session(bus.BusConfig(listen=(a.listen,), multicast_scouting=False))
     key = bus.stream_key(a.rig, a.device, "joint_states")
     pub = bus.StreamPublisher(session, key, "sensor_msgs/msg/JointState")
+    done = threading.Event()
+
+    def wait_stdin() -> None:
+        sys.stdin.read()
+        done.set()
+
+    threading.Thread(target=wait_stdin, daemon=True).start()
+    timer = threading.Timer(a.linger, done.set)
+    timer.daemon = True
+    timer.start()
     print("ready", flush=True)
-    deadline = time.monotonic() + 20.0
-    while not pub._pub.matching_status and time.monotonic() < deadline:
-        time.sleep(0.02)
-    time.sleep(0.2)  # let the subscriber's declaration settle on both sides
-    for i in range(a.count):
+    while not done.is_set():
+        i = pub.seq
         f = GripperState(device_time_s=10.0 + 0.01 * i, seq=i, position_m=0.001 * i, velocity_m_s=-0.01,
                          effort_n=0.5 * i)
         ((_, typename, msg),) = frame_messages(f, "gripper", Context(a.device))
-        if i == a.skip:
+        if a.skip_every and i % a.skip_every == a.skip_every - 1:
             pub.seq += 1  # as if the bus had dropped it
         else:
             pub.put(messages.encode(msg, typename), f.device_time_s)
-        time.sleep(a.period)
-    print("published", flush=True)
-    # stay up (so in-flight samples are delivered) until the test closes our stdin, at most --linger seconds
-    timer = threading.Timer(a.linger, lambda: os._exit(0))
-    timer.daemon = True
-    timer.start()
-    sys.stdin.read()
+        done.wait(a.period)
     session.close()
     return 0
 

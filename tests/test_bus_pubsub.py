@@ -10,7 +10,7 @@ import time
 import pytest
 from mcap_ros2._dynamic import generate_dynamic
 
-from bus_peer import free_endpoint, start_peer, stop_peer
+from bus_peer import expected_skips, free_endpoint, start_peer, stop_peer
 from touchstack.apps import bus, messages
 
 JS = "sensor_msgs/msg/JointState"
@@ -18,7 +18,7 @@ JS = "sensor_msgs/msg/JointState"
 
 def test_two_processes_encoding_attachment_gaps() -> None:
     ep = free_endpoint()
-    proc = start_peer(ep, "--count", "6", "--skip", "2")
+    proc = start_peer(ep, "--skip-every", "4")
     got: list[tuple[str, str, bytes, bytes]] = []
     lock = threading.Lock()
     session = bus.open_session(bus.BusConfig(connect=(ep,), multicast_scouting=False))
@@ -30,21 +30,19 @@ def test_two_processes_encoding_attachment_gaps() -> None:
 
     sub = session.declare_subscriber("touchstack/testrig/*/joint_states", on_sample)
     try:
-        assert proc.stdout is not None
-        assert proc.stdout.readline().strip() == "published"
-        deadline = time.monotonic() + 5.0
-        while len(got) < 5 and time.monotonic() < deadline:
+        deadline = time.monotonic() + 30.0
+        while len(got) < 12 and time.monotonic() < deadline:
             time.sleep(0.02)
     finally:
         sub.undeclare()
         session.close()
         stop_peer(proc)
 
-    assert len(got) == 5
+    assert len(got) >= 12
     decode = generate_dynamic(JS, messages.message_definition(JS))[JS]
     gaps = bus.GapCounter()
     seqs = []
-    for i, (key, enc, payload, att) in enumerate(got):
+    for key, enc, payload, att in got:
         assert key == "touchstack/testrig/gripper/joint_states"
         assert enc == f"application/cdr;{JS}"
         assert bus.typename_of(enc) == JS
@@ -56,8 +54,11 @@ def test_two_processes_encoding_attachment_gaps() -> None:
         assert msg.position == [pytest.approx(0.001 * seq)]
         assert msg.effort == [pytest.approx(0.5 * seq)]
         assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == t_ns == round((10 + 0.01 * seq) * 1e9)
-    assert seqs == [0, 1, 3, 4, 5]
-    assert (gaps.received, gaps.lost, gaps.duplicates, gaps.restarts) == (5, 1, 0, 0)
+    # every message the peer published while we listened arrived, in order; the ones it skipped are counted as lost
+    skipped = expected_skips(seqs[0], seqs[-1], 4)
+    assert seqs == sorted(set(range(seqs[0], seqs[-1] + 1)) - skipped)
+    assert len(skipped) >= 2
+    assert (gaps.received, gaps.lost, gaps.duplicates, gaps.restarts) == (len(seqs), len(skipped), 0, 0)
 
 
 def test_keys() -> None:

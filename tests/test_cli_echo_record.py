@@ -12,7 +12,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from bus_peer import free_endpoint, start_peer, stop_peer
+from bus_peer import expected_skips, free_endpoint, start_peer, stop_peer
 
 KEY = "touchstack/testrig/gripper/joint_states"
 
@@ -33,26 +33,34 @@ def run_against_peer(cli_args: list[str], peer_args: list[str]) -> subprocess.Co
 
 
 def test_echo_count_decodes_live_stream() -> None:
-    r = run_against_peer(["echo", KEY, "--count", "3", "--timeout", "20"], ["--count", "3"])
+    r = run_against_peer(["echo", KEY, "--count", "3", "--timeout", "30"], [])
     assert r.returncode == 0, r.stderr
     docs = [d for d in r.stdout.split("---\n") if d.strip()]
     assert len(docs) == 3
+    first = None
     for i, doc in enumerate(docs):
-        assert f"# {KEY} [sensor_msgs/msg/JointState] seq={i} device_time={10 + 0.01 * i:.6f}s" in doc
+        meta = doc.splitlines()[0]
+        assert meta.startswith(f"# {KEY} [sensor_msgs/msg/JointState] seq=")
+        seq = int(meta.split("seq=")[1].split()[0])
+        first = seq if first is None else first
+        assert seq == first + i  # nothing skipped, nothing lost
+        assert f"device_time={10 + 0.01 * seq:.6f}s" in meta
         assert "name: [gripper_opening]" in doc
-        assert f"position: [{0.001 * i}]" in doc
-        assert f"effort: [{0.5 * i}]" in doc
+        assert f"position: [{0.001 * seq}]" in doc
+        assert f"effort: [{0.5 * seq}]" in doc
         assert "frame_id: gripper" in doc
 
 
 def test_echo_json_counts_gaps() -> None:
-    r = run_against_peer(["echo", "touchstack/testrig/**", "--count", "4", "--json", "--timeout", "20"],
-                         ["--count", "5", "--skip", "1"])
+    r = run_against_peer(["echo", "touchstack/testrig/**", "--count", "12", "--json", "--timeout", "30"],
+                         ["--skip-every", "4"])
     assert r.returncode == 0, r.stderr
     rows = [json.loads(line) for line in r.stdout.splitlines()]
-    assert [row["seq"] for row in rows] == [0, 2, 3, 4]
-    assert [row["msg"]["position"][0] for row in rows] == pytest.approx([0.0, 0.002, 0.003, 0.004])
-    assert "1 lost (sequence gaps)" in r.stderr
+    seqs = [row["seq"] for row in rows]
+    skipped = expected_skips(seqs[0], seqs[-1], 4)
+    assert seqs == sorted(set(range(seqs[0], seqs[-1] + 1)) - skipped) and len(rows) == 12
+    assert [row["msg"]["position"][0] for row in rows] == pytest.approx([0.001 * q for q in seqs])
+    assert f"{len(skipped)} lost (sequence gaps)" in r.stderr
 
 
 def test_echo_once_times_out_without_publisher() -> None:
@@ -63,15 +71,14 @@ def test_echo_once_times_out_without_publisher() -> None:
 
 def test_record_mcap_readable_without_touchstack(tmp_path: Path) -> None:
     out = tmp_path / "run.mcap"
-    r = run_against_peer(["record", "touchstack/testrig/**", "--out", str(out), "--count", "5"],
-                         ["--count", "6", "--skip", "2"])
+    r = run_against_peer(["record", "touchstack/testrig/**", "--out", str(out), "--count", "12"], ["--skip-every", "5"])
     assert r.returncode == 0, r.stderr
-    assert "wrote 5 messages on 1 channel(s)" in r.stderr and "1 lost" in r.stderr
+    assert "wrote 12 messages on 1 channel(s)" in r.stderr
     with out.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
-        assert summary.statistics.message_count == 5
+        assert summary.statistics.message_count == 12
         (schema,) = summary.schemas.values()
         assert (schema.name, schema.encoding) == ("sensor_msgs/msg/JointState", "ros2msg")
         (channel,) = summary.channels.values()
@@ -79,10 +86,13 @@ def test_record_mcap_readable_without_touchstack(tmp_path: Path) -> None:
         assert reader.get_header().profile == "ros2"
         rows = [(msg.sequence, msg.publish_time, decoded.position[0], decoded.effort[0])
                 for _, _, msg, decoded in reader.iter_decoded_messages()]
-    assert [r[0] for r in rows] == [0, 1, 3, 4, 5]
-    assert [r[1] for r in rows] == [round((10 + 0.01 * s) * 1e9) for s in (0, 1, 3, 4, 5)]
-    assert [r[2] for r in rows] == pytest.approx([0.001 * s for s in (0, 1, 3, 4, 5)])
-    assert [r[3] for r in rows] == pytest.approx([0.5 * s for s in (0, 1, 3, 4, 5)])
+    seqs = [row[0] for row in rows]
+    skipped = expected_skips(seqs[0], seqs[-1], 5)
+    assert seqs == sorted(set(range(seqs[0], seqs[-1] + 1)) - skipped)
+    assert f"{len(skipped)} lost" in r.stderr
+    assert [row[1] for row in rows] == [round((10 + 0.01 * q) * 1e9) for q in seqs]
+    assert [row[2] for row in rows] == pytest.approx([0.001 * q for q in seqs])
+    assert [row[3] for row in rows] == pytest.approx([0.5 * q for q in seqs])
 
 
 def test_help_everywhere() -> None:
