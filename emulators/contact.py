@@ -147,14 +147,26 @@ class Contact:
         return float(np.linalg.norm(self.slip_velocity_m_s))
 
 
-def _point_velocity(client: int, body: int, link: int, point: np.ndarray) -> np.ndarray:
+def _kinematics(client: int, body: int, link: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre of mass, linear velocity, angular velocity) of a base (link -1) or link, world frame."""
     if link < 0:
         lin, ang = p.getBaseVelocity(body, physicsClientId=client)
         com = p.getBasePositionAndOrientation(body, physicsClientId=client)[0]
     else:
         s = p.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=client)
         com, lin, ang = s[0], s[6], s[7]
-    return np.asarray(lin) + np.cross(np.asarray(ang), point - np.asarray(com))
+    return np.asarray(com), np.asarray(lin), np.asarray(ang)
+
+
+def _point_velocity(kin: tuple[np.ndarray, np.ndarray, np.ndarray], point: np.ndarray) -> np.ndarray:
+    com, lin, w = kin
+    r = point - com
+    return lin + np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]])
+
+
+def pad_normal_force_n(world: "World", body: int, link: int) -> float:
+    """Total normal force on a pad link after the last step (no geometry: the cheap path for recording)."""
+    return float(sum(cp[9] for cp in p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=world.client)))
 
 
 def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
@@ -163,9 +175,11 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
     pts = p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=cl)
     if not pts:
         return []
-    pos, orn = p.getLinkState(body, link, physicsClientId=cl)[4:6]
-    rot = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-    origin = np.asarray(pos)
+    s = p.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=cl)
+    rot = np.asarray(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+    origin = np.asarray(s[4])
+    pad_kin = (np.asarray(s[0]), np.asarray(s[6]), np.asarray(s[7]))
+    kins: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     out: list[Contact] = []
     for cp in pts:
         fn = float(cp[9])
@@ -176,7 +190,9 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
         local = rot.T @ (pa - origin)
         n = np.asarray(cp[7])  # on B (the object), pointing B → A: into the pad
         fric = -(cp[10] * np.asarray(cp[11]) + cp[12] * np.asarray(cp[13]))  # force of the object on the pad
-        v_rel = _point_velocity(cl, other, olink, np.asarray(cp[6])) - _point_velocity(cl, body, link, pa)
+        if (other, olink) not in kins:
+            kins[(other, olink)] = _kinematics(cl, other, olink)
+        v_rel = _point_velocity(kins[(other, olink)], np.asarray(cp[6])) - _point_velocity(pad_kin, pa)
         v_rel = v_rel - n * float(v_rel @ n)
         info = world.body_info(other)
         mat = getattr(info, "material", None)

@@ -59,8 +59,7 @@ class Joint:
         self.max_force = float(info[10])  # the motor's hardware limit (URDF effort)
         self._torque_mode = False
         self._commanded_torque = 0.0
-        if self.kind != "fixed":
-            p.enableJointForceTorqueSensor(body, index, True, physicsClientId=world.client)
+        self._ft_enabled = False  # the reaction sensor costs solver time: enabled on first use
 
     def _state(self) -> tuple[Any, ...]:
         return p.getJointState(self.body, self.index, physicsClientId=self.world.client)
@@ -79,7 +78,11 @@ class Joint:
         return self._commanded_torque if self._torque_mode else float(self._state()[3])
 
     def reaction(self) -> np.ndarray:
-        """Joint reaction wrench (Fx, Fy, Fz, Mx, My, Mz) in the child link's joint frame, last step."""
+        """Joint reaction wrench (Fx, Fy, Fz, Mx, My, Mz) in the child link's joint frame, last step. The sensor is
+        switched on at the first call (zeros until the next step); call once at start-up to have it from then on."""
+        if not self._ft_enabled:
+            p.enableJointForceTorqueSensor(self.body, self.index, True, physicsClientId=self.world.client)
+            self._ft_enabled = True
         return np.asarray(self._state()[2], dtype=float)
 
     def _limit(self, max_force: float) -> float:
@@ -137,17 +140,21 @@ class Actuator:
             self.offsets = np.zeros(len(joints))
         if len(self.ratios) != len(joints):
             raise ValueError(f"actuator {name}: {len(joints)} joints but {len(self.ratios)} ratios")
-        self._split = np.abs(self.ratios) / float((self.ratios ** 2).sum())
+        self._r2 = float((self.ratios ** 2).sum())
+        self._split = np.abs(self.ratios) / self._r2
+        self._indices = [j.index for j in joints]
+
+    def _states(self) -> list[Any]:
+        j0 = self.joints[0]
+        return p.getJointStates(j0.body, self._indices, physicsClientId=j0.world.client)
 
     @property
     def position(self) -> float:
-        q = np.array([j.position for j in self.joints])
-        return float(((q - self.offsets) * self.ratios).sum() / (self.ratios ** 2).sum())
+        return float(sum((s[0] - o) * r for s, o, r in zip(self._states(), self.offsets, self.ratios)) / self._r2)
 
     @property
     def velocity(self) -> float:
-        v = np.array([j.velocity for j in self.joints])
-        return float((v * self.ratios).sum() / (self.ratios ** 2).sum())
+        return float(sum(s[1] * r for s, r in zip(self._states(), self.ratios)) / self._r2)
 
     @property
     def effort(self) -> float:
@@ -204,8 +211,10 @@ class PadModel:
         return contact.taxel_pressures_pa(self.geometry, self.contacts())
 
     def normal_force_n(self) -> float:
-        """Total normal force on the pad (all of it, sensed or not)."""
-        return float(sum(c.normal_force_n for c in self.contacts()))
+        """Total normal force on the pad (all of it, sensed or not); cheap (no contact geometry)."""
+        if self._cache_step == self.gripper.world.steps:
+            return float(sum(c.normal_force_n for c in self._cache))
+        return contact.pad_normal_force_n(self.gripper.world, self.gripper.body, self.link_index)
 
     def contact_area_m2(self, threshold_pa: float = 200.0) -> float:
         return contact.contact_area_m2(self.geometry, self.contacts(), threshold_pa)

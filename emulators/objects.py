@@ -228,21 +228,27 @@ class ObjectInstance:
         return c
 
     def pre_step(self, _t_s: float) -> None:
+        """Set each stop's contact stiffness to the secant of the wall's force law at its indentation (Bullet then
+        solves the spring implicitly); skip the call when it changed by < 0.1 % (most steps before contact)."""
         cl = self.world.client
         s = p.getJointStates(self.body, [WALL_L, WALL_R], physicsClientId=cl)
         q = (float(s[0][0]), float(s[1][0]))
-        c = self.wall_damping_n_s_m()
+        c = self._damping
         q_eps = float(self.params.get("stiffness_eps_m", 2e-4))
         for side, stop in ((0, STOP_L), (1, STOP_R)):
             qi = max(q[side], q_eps)
-            k = min(self.wall_force_n(side, qi, q[1 - side]) / qi, _K_MAX)
-            p.changeDynamics(self.body, stop, contactStiffness=max(k, 1.0), contactDamping=c, physicsClientId=cl)
+            k = max(min(self.wall_force_n(side, qi, q[1 - side]) / qi, _K_MAX), 1.0)
+            if abs(k - self._k_set[side]) > 1e-3 * k:
+                p.changeDynamics(self.body, stop, contactStiffness=k, contactDamping=c, physicsClientId=cl)
+                self._k_set[side] = k
         if self._slosh_c > 0:
             v = [st[1] for st in p.getJointStates(self.body, [SLOSH_A, SLOSH_B], physicsClientId=cl)]
             p.setJointMotorControlArray(self.body, [SLOSH_A, SLOSH_B], p.TORQUE_CONTROL,
                                         forces=[-self._slosh_c * v[0], -self._slosh_c * v[1]], physicsClientId=cl)
 
     _slosh_c: float = 0.0
+    _damping: float = 1.0
+    _k_set: list[float] = field(default_factory=lambda: [-1.0, -1.0])
 
     def patch_half_width_m(self, link: int, force_n: float, pad_modulus_pa: float, pad_poisson: float) -> float:
         """Half-width of the contact patch this object makes on a pad (for taxel spreading)."""
@@ -352,7 +358,9 @@ def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
     elif shape == "sphere":
         core = _shape(cl, "sphere", {"radius": max(half_w - q_max - 0.002, 0.003)})
     else:
-        core = _shape(cl, "cylinder", {"radius": max(half_w - q_max - 0.002, 0.003), "height": height})
+        # a square core: box–plane contact is far cheaper than cylinder–plane, and fingers never reach it
+        c_half = max(half_w - q_max - 0.002, 0.003)
+        core = _shape(cl, "box", {"hx": c_half, "hy": half_w * 0.7, "hz": height / 2})
     vis = _shape(cl, shape, dims, collision=False)
     band = float(P.get("wall_height_m", height * 0.6))
     z_band = float(P.get("wall_center_m", height / 2)) - height / 2
@@ -363,17 +371,25 @@ def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
         for k, v in zip(links, (mass, col, pos, parent, jtype, axis, inertial)):
             links[k].append(v)
 
-    r_stop, d_pl, t_pl = 0.006, 0.004, 0.003
+    r_stop, d_pl, t_pl = q_max + 0.005, 0.004, 0.003  # the stop outlasts the full travel (no pass-through)
     for sx in (-1.0, 1.0):
         base_idx = len(links["mass"])
-        if shape == "box":
+        wshape = P.get("wall_shape", shape)
+        if wshape == "capsule":
+            wall = int(p.createCollisionShape(p.GEOM_CAPSULE, radius=half_w / 2, height=max(band - half_w, 0.005),
+                                              collisionFramePosition=(-sx * half_w / 2, 0, 0), physicsClientId=cl))
+        elif wshape == "box" and shape != "box":
+            wall = _shape(cl, "box", {"hx": 0.002, "hy": half_w * 0.7, "hz": band / 2}, (-sx * 0.002, 0, 0))
+        elif shape == "box":
             wall = _shape(cl, "box", {"hx": 0.002, "hy": dims["hy"] * 0.9, "hz": band / 2}, (-sx * 0.002, 0, 0))
         elif shape == "sphere":
             wall = _shape(cl, "sphere", {"radius": half_w / 2}, (-sx * half_w / 2, 0, 0))
         else:
             wall = _shape(cl, "cylinder", {"radius": half_w / 2, "height": band}, (-sx * half_w / 2, 0, 0))
         add(m_wall, wall, (sx * half_w, 0, z_band), 0, p.JOINT_PRISMATIC, (-sx, 0, 0))
-        plunger = _shape(cl, "box", {"hx": t_pl / 2, "hy": 0.004, "hz": 0.004})
+        # sphere on sphere: always exactly one contact point with depth = indentation (a box plunger grows a second
+        # manifold point and doubles the spring)
+        plunger = _shape(cl, "sphere", {"radius": t_pl / 2})
         add(0.001, plunger, (-sx * (d_pl + t_pl / 2), 0, 0), base_idx + 1, p.JOINT_FIXED, (0, 0, 1))
         stop = _shape(cl, "sphere", {"radius": r_stop})
         add(0.001, stop, (sx * (half_w - d_pl - t_pl - r_stop), 0, z_band), 0, p.JOINT_FIXED, (0, 0, 1))
@@ -403,6 +419,9 @@ def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
         p.changeDynamics(b, w, jointLowerLimit=0.0, jointUpperLimit=q_max, physicsClientId=cl)
         p.changeDynamics(b, w, lateralFriction=obj.material.friction, physicsClientId=cl)
     p.changeDynamics(b, -1, lateralFriction=obj.material.friction, physicsClientId=cl)
+    # pybullet's default filter mode ORs the group/mask tests, so a private group would still collide with every
+    # default body (group 1, mask all); AND mode leaves default bodies unchanged and keeps plungers/stops internal
+    p.setPhysicsEngineParameter(collisionFilterMode=0, physicsClientId=cl)
     for j in (PLUNGER_L, STOP_L, PLUNGER_R, STOP_R):
         p.setCollisionFilterGroupMask(b, j, _INTERNAL_GROUP, _INTERNAL_GROUP, physicsClientId=cl)
         p.changeDynamics(b, j, lateralFriction=0.0, restitution=0.0, physicsClientId=cl)
@@ -420,6 +439,7 @@ def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
     obj.params.update({"slosh_mass_kg": m1, "slosh_length_m": L, "slosh_damping_ratio": zeta,
                        "liquid_mass_kg": liquid_kg})
     obj.body, obj.bodies, obj._offsets, obj.compliant = b, [b], [(0.0, 0.0, 0.0)], True
+    obj._damping = obj.wall_damping_n_s_m()
     obj._hook = obj.pre_step
     world.on_pre_step(obj.pre_step)
 
