@@ -3,7 +3,8 @@
 
 Requests: ``{"op": "fault", "device": NAME, "kind": KIND, ...params}`` with the parameters of
 :class:`touchstack.emulators.rig.FaultControl` (``probability``, ``count``, ``direction``, ``delay_s``, ``duration_s``,
-``rate_per_s``, ``offset``, ``what`` for clear), or ``{"op": "status"}``. Replies: ``{"ok": true, "result": {...}}`` or
+``rate_per_s``, ``offset``, ``what`` for clear), ``{"op": "scene", "action": ACTION, ...params}`` (emulators/stage.py:
+place an object, rotate it, lift it with the arm, run a wrist trajectory), or ``{"op": "status"}``. Replies: ``{"ok": true, "result": {...}}`` or
 ``{"ok": false, "error": "..."}``.
 """
 
@@ -67,7 +68,10 @@ class ControlServer:
         if op == "fault":
             params = {k: v for k, v in req.items() if k not in ("op", "device", "kind")}
             return self.rig.command(FaultCommand(str(req.get("device")), str(req.get("kind")), params))
-        raise ValueError(f"unknown op {op!r}; use 'fault' or 'status'")
+        if op == "scene":
+            params = {k: v for k, v in req.items() if k not in ("op", "action")}
+            return self.rig.scene_command(str(req.get("action")), **params)
+        raise ValueError(f"unknown op {op!r}; use 'fault', 'scene' or 'status'")
 
     def close(self) -> None:
         self._stop = True

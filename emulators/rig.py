@@ -43,6 +43,7 @@ from .device import (CanChannel, DeviceEmulator, EmulatorContext, StreamChannel,
 from .faults import DIRECTIONS, KINDS, ByteFault, DelayFault, DeviceFaults, Drift, FaultCommand
 from .registry import emulator_class
 from .rigfile import RigSpec, load_rig
+from .stage import Stage
 from .wire import CanWire, StreamWire
 from .world import World
 
@@ -348,6 +349,7 @@ class Rig:
         self._made_dir = False
         self.world: World = None  # type: ignore[assignment]  # set by start()
         self.scene: Any = None
+        self.stage: Stage | None = None
         self.slots: dict[str, DeviceSlot] = {}
         self.faults = FaultControl(self)
         self.loop: IoLoop | None = None
@@ -404,6 +406,7 @@ class Rig:
             raise ConfigError(f"cannot build the scene: {e}", source=self.spec.source, key="scene") from None
         if self.world.scene is None:
             self.world.scene = self.scene
+            self.stage = Stage(self.world, self.scene) if self.scene is not None else None
         self.loop = IoLoop(f"touchstack-io-{self.spec.name}")
         for name, dev in self.spec.devices.items():
             faults = DeviceFaults(self.world.child_rng(f"{name}/faults"))
@@ -535,7 +538,7 @@ class Rig:
         while self._cmds:
             cmd, fut = self._cmds.popleft()
             try:
-                fut.set_result(self._apply(cmd))
+                fut.set_result(cmd() if callable(cmd) else self._apply(cmd))
             except Exception as e:
                 fut.set_exception(e)
         for slot in self.slots.values():
@@ -591,6 +594,23 @@ class Rig:
                 return self._apply(cmd)
         fut: Future[dict[str, Any]] = Future()
         self._cmds.append((cmd, fut))
+        return fut.result(timeout=timeout_s)
+
+    def scene_command(self, action: str, timeout_s: float = 10.0, **params: Any) -> dict[str, Any]:
+        """Act on the scene at the next step boundary (``emulators/stage.py``: place, remove, rotate, lift,
+        wrist_trajectory, home, describe)."""
+        if self.stage is None:
+            raise ConfigError("this rig has no scene to act on", key="scene")
+        stage = self.stage
+
+        def act() -> dict[str, Any]:
+            return stage.apply(action, params)
+
+        if self._thread is None:
+            with self._lock:
+                return act()
+        fut: Future[dict[str, Any]] = Future()
+        self._cmds.append((act, fut))  # type: ignore[arg-type]
         return fut.result(timeout=timeout_s)
 
     def _check_command(self, cmd: FaultCommand) -> None:
