@@ -465,6 +465,11 @@ class TeensyGripper(Gripper[TeensyOptions]):
     def stop_motion(self) -> None:
         self.request("STOP")
 
+    def set_effort_limit(self, effort_n: float) -> None:
+        """FLIM: the firmware caps every following motion's grip force here (never above ``max_force_n``)."""
+        self.check_effort(effort_n)
+        self.request("FLIM", f"{effort_n:.3f}")
+
     def open_jaws(self) -> None:
         self.request("OPEN")
 
