@@ -111,3 +111,54 @@ def test_serve_info_echo_command_shutdown(served_camera) -> None:  # type: ignor
     assert "stopped" in (serve.stderr.read() if serve.stderr else "")
     gone = touchstack("info", "--connect", ep, "--no-multicast", "--timeout", "0.5")
     assert gone.returncode == 1  # the node's token went with it (and nobody listens on ep any more)
+
+
+def test_node_survives_unplug_and_replug(tmp_path: Path) -> None:
+    """DeviceNode in-process on the real driver: the rig unplugs the camera, the driver reports the disconnect, the
+    node reopens it once it is back; the stream resumes with the sequence numbers continuing (no restart)."""
+    import threading
+    import time
+
+    from touchstack.apps.node import DeviceNode
+    from touchstack.drivers import open_device
+
+    rig = rig_dict(camera={"emulator": "realsense", "width": 32, "height": 24, "fps": 15})
+    with Rig(rig, seed=3, speed=1.0, device_dir=tmp_path) as r:
+        cam = open_device({"type": "realsense-d435", "width": 32, "height": 24, "fps": 15,
+                           "port": r.port("camera").replace("socket://", "realsense+tcp://")}, name="camera")
+        session = bus.open_session(bus.BusConfig(listen=(free_endpoint(),), multicast_scouting=False))
+        seqs: list[int] = []
+        lock = threading.Lock()
+
+        def on_sample(s: object) -> None:
+            with lock:
+                seqs.append(bus.unpack_attachment(s.attachment.to_bytes())[0])  # type: ignore[attr-defined]
+
+        def wait_for(cond, timeout_s: float) -> None:  # type: ignore[no-untyped-def]
+            end = time.monotonic() + timeout_s
+            while not cond() and time.monotonic() < end:
+                time.sleep(0.05)
+
+        sub = session.declare_subscriber("touchstack/lab/camera/camera_info", on_sample)
+        try:
+            with DeviceNode(session, "lab", "camera", cam, reconnect_delay_s=0.2) as node:
+                wait_for(lambda: len(seqs) >= 5, 20)
+                assert len(seqs) >= 5
+                r.faults.unplug("camera")
+                wait_for(lambda: "disconnected" in node.last_error, 30)
+                assert "disconnected" in node.last_error
+                before = len(seqs)
+                r.faults.replug("camera")
+                wait_for(lambda: node.counters["reconnects"] == 1 and len(seqs) >= before + 5, 40)
+                assert node.counters["reconnects"] == 1
+                assert node.health_message().status[0].level in (0, 1)  # running again
+        finally:
+            sub.undeclare()
+            session.close()
+    with lock:
+        assert len(seqs) >= before + 5
+        assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)  # continuing, never restarting
+    g = bus.GapCounter()
+    for q in seqs:
+        g.feed("k", q)
+    assert g.restarts == 0
