@@ -34,6 +34,7 @@ if TYPE_CHECKING:
 
 PAD_POISSON = 0.45
 _SUBGRID = 4  # samples per taxel side
+_EYE2 = np.eye(2)
 
 
 @dataclass(frozen=True)
@@ -217,12 +218,18 @@ def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
         if obj is not None and hasattr(obj, "patch_half_width_m"):
             a_m = float(obj.patch_half_width_m(link, total, geom.elastomer_modulus_pa, PAD_POISSON))
         var_blur = h2 + a_m * a_m / 5
-        if len(cs) > 1:
-            cov = np.cov((uv - centre).T, bias=True)
-            evals, evecs = np.linalg.eigh(cov)
-            half = np.sqrt(np.maximum(evals, 0.0))  # points at the region's ends/corners: std = half-width
+        if len(cs) > 1:  # principal axes of the points' spread (closed-form 2x2 eigen-decomposition)
+            du = uv - centre
+            sxx, syy, sxy = float((du[:, 0] ** 2).mean()), float((du[:, 1] ** 2).mean()), float((du[:, 0] * du[:, 1]).mean())
+            tr, det = sxx + syy, sxx * syy - sxy * sxy
+            disc = math.sqrt(max(tr * tr / 4 - det, 0.0))
+            l1, l2 = tr / 2 + disc, max(tr / 2 - disc, 0.0)
+            ang = 0.5 * math.atan2(2 * sxy, sxx - syy)
+            c_, s_ = math.cos(ang), math.sin(ang)
+            evecs = np.array([[c_, -s_], [s_, c_]])
+            half = np.sqrt([l1, l2])  # points at the region's ends/corners: std = half-width
         else:
-            evecs, half = np.eye(2), np.zeros(2)
+            evecs, half = _EYE2, np.zeros(2)
         d = (geom.samples_m - centre) @ evecs  # sample offsets in the region's principal axes
         s = math.sqrt(2 * var_blur)
         dens = np.ones(len(d))

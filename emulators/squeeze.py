@@ -57,9 +57,10 @@ class SqueezeResult:
 def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *, seed: int = 0, instance: int = 0,
             gripper: str = "pr2", duration_s: float = 10.0, close_speed_m_s: float = 0.02,
             physics_hz: float = 1000.0, contact_threshold_n: float = 0.5, rest_speed_m_s: float = 0.001,
-            rest_hold_s: float = 0.1, sensors: int = 0) -> SqueezeResult:
-    """Run one squeeze trial on a fresh world. ``sensors`` attaches that many taxel readers (the pads' per-taxel
-    force computed every step, as a device emulator sampling at the physics rate would) — for the benchmark."""
+            rest_hold_s: float = 0.1, sensors: int = 0, sensor_every: int = 1) -> SqueezeResult:
+    """Run one squeeze trial on a fresh world. ``sensors`` attaches that many taxel readers (a pad's per-taxel
+    force computed every ``sensor_every`` steps, as a device emulator sampling at that rate would) — for the
+    benchmark."""
     state = state or object_states(object_name)[0]
     world = World(physics_hz=physics_hz, seed=seed)
     try:
@@ -81,9 +82,10 @@ def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *
         wall0 = time.perf_counter()
         for i in range(n):
             world.step()
-            for r in readers:
-                r.taxel_forces_n()
-                r._cache_step = -1  # each reader computes its own contacts, as separate devices would
+            if readers and i % sensor_every == 0:
+                for r in readers:
+                    r._cache_step = -1  # each reader computes its own contacts, as separate devices would
+                    r.taxel_forces_n()
             fl = [pad.normal_force_n() for pad in pads]
             t[i] = world.time_s
             dist[i] = g.opening_m

@@ -1,0 +1,98 @@
+"""Real-time factor of a 10 s squeeze trial (``touchstack emulate squeeze``) with 0, 1, 2 and 4 sensor models
+attached, and the cost per physics step, as ratios against a bare world step measured in the same run.
+
+A "sensor model" here is one pad's full contact → per-taxel force computation (contact points, slip velocities,
+spreading, footprint integration) run at ``--sensor-hz`` (default: every physics step, the worst case; real
+sensors sample at 25 Hz–2.2 kHz). Each reader recomputes its own contacts, as separate device emulators would.
+
+    python benchmarks/bench_squeeze_rtf.py [--duration 10] [--repeat 3] [--sensor-hz 1000] [--json]
+
+Wall-clock numbers depend on what else runs on the machine: the load average is printed with them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from typing import Any
+
+import pybullet as p
+
+from touchstack.emulators.squeeze import squeeze
+from touchstack.emulators.world import World
+
+
+def bare_step_us(n: int = 5000) -> tuple[float, float]:
+    """(wall µs, CPU µs) per step of a world holding only the floor: the baseline."""
+    w = World()
+    try:
+        p.loadURDF("plane.urdf", physicsClientId=w.client)
+        t0, c0 = time.perf_counter(), time.process_time()
+        for _ in range(n):
+            w.step()
+        return (time.perf_counter() - t0) / n * 1e6, (time.process_time() - c0) / n * 1e6
+    finally:
+        w.close()
+
+
+def trial(sensors: int, duration_s: float, sensor_hz: float) -> dict[str, float]:
+    c0 = time.process_time()
+    r = squeeze("water_bottle", "full_open", 20.0, seed=0, duration_s=duration_s, sensors=sensors,
+                sensor_every=max(1, int(round(1000.0 / sensor_hz))))
+    cpu = time.process_time() - c0
+    steps = len(r.t_s)
+    return {"real_time_factor": r.real_time_factor, "wall_us_per_step": duration_s / r.real_time_factor / steps * 1e6,
+            "cpu_us_per_step_incl_setup": cpu / steps * 1e6}
+
+
+def machine() -> dict[str, Any]:
+    model = ""
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), "")
+    except OSError:
+        pass
+    return {"cpu": model or platform.processor(), "cores": os.cpu_count(), "python": platform.python_version(),
+            "platform": platform.platform(), "load_average": os.getloadavg()}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds per trial (default 10)")
+    ap.add_argument("--repeat", type=int, default=3, help="best of N per case (default 3)")
+    ap.add_argument("--sensor-hz", type=float, default=1000.0, help="sensor model rate (default 1000 = every step)")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    base = [bare_step_us() for _ in range(a.repeat)]
+    base_wall = min(b[0] for b in base)
+    base_cpu = min(b[1] for b in base)
+    rows = []
+    for n in (0, 1, 2, 4):
+        best = max((trial(n, a.duration, a.sensor_hz) for _ in range(a.repeat)), key=lambda r: r["real_time_factor"])
+        best["sensors"] = n
+        best["step_cost_vs_bare_step"] = best["wall_us_per_step"] / base_wall
+        rows.append(best)
+    out = {"machine": machine(), "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
+                                              "cpu_us_per_step": base_cpu},
+           "trial": {"object": "water_bottle", "state": "full_open", "force_n": 20.0, "gripper": "pr2",
+                     "duration_s": a.duration, "physics_hz": 1000.0, "sensor_hz": a.sensor_hz},
+           "results": rows}
+    if a.json:
+        print(json.dumps(out, indent=1))
+        return
+    m = out["machine"]
+    print(f"machine: {m['cpu']} x{m['cores']}, python {m['python']}, load average {m['load_average']}")
+    print(f"baseline: bare world step {base_wall:.1f} µs wall ({base_cpu:.1f} µs CPU)")
+    print(f"trial: {a.duration:g} s squeeze of water_bottle/full_open at 20 N, 1 kHz physics, sensors at "
+          f"{a.sensor_hz:g} Hz, best of {a.repeat}")
+    print(f"{'sensors':>8} {'RTF':>7} {'µs/step':>9} {'× bare step':>12}")
+    for r in rows:
+        print(f"{r['sensors']:>8} {r['real_time_factor']:>7.1f} {r['wall_us_per_step']:>9.1f} "
+              f"{r['step_cost_vs_bare_step']:>12.1f}")
+
+
+if __name__ == "__main__":
+    main()
