@@ -543,7 +543,8 @@ class Dsacon32Emulator(DeviceEmulator):
         return StreamChannel(kind="pty", baud=self.baud)
 
     def port_options(self) -> dict[str, Any]:
-        return {"baudrate": self.baud, "calibration": str(CALIBRATION_FILE)}
+        return {"baudrate": self.baud, "calibration": str(CALIBRATION_FILE),
+                "matrix_names": [m.name for m in self.layout.matrices]}
 
     def _pressures(self) -> PressureSource:
         if self.press is not None:

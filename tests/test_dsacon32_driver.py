@@ -39,7 +39,7 @@ def dsa_rig(tmp_path: Path, *, speed: float | None = SPEED, seed: int = 1, drive
     opts = {"emulator": "dsacon32", **FAST_BOOT, "contact": PRESS, **emu}
     with Rig(rig_dict(dsa=opts), seed=seed, speed=speed, device_dir=tmp_path / "dev") as rig:
         pj = rig.ports_json()["dsa"]
-        entry = {"type": pj["type"], "port": pj["port"], "calibration": pj["calibration"], **(driver or {})}
+        entry = {**pj, **(driver or {})}  # type, port and what the emulator's ports JSON adds
         dev = open_device(entry, name="dsa")
         assert isinstance(dev, Dsacon32)
         emulator = rig.emulator("dsa")
@@ -75,6 +75,7 @@ def test_configuration_geometry_and_info(tmp_path: Path) -> None:
         geo = dev.geometry
         assert [(p.rows, p.cols) for p in geo.pads] == [(14, 6), (13, 6)] * 3
         assert geo.cells == 486 and geo.units == "Pa"
+        assert [p.name for p in geo.pads][:2] == ["finger0_proximal", "finger0_distal"]
         assert all(p.pitch_m == pytest.approx((3.4e-3, 3.4e-3)) for p in geo.pads)
         info = dev.info()
         assert info.firmware == "R288" and info.extra["matrices"] == 6

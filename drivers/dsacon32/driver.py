@@ -49,6 +49,7 @@ class Dsacon32Options:
     boot_timeout_s: float = 12.0  # a controller just powered up answers after ~8 s
     sensitivity: float | None = None  # applied to every matrix at configure (volatile), None = leave as is
     threshold: int | None = None  # applied to every matrix at configure (volatile), None = leave as is
+    matrix_names: tuple[str, ...] = ()  # pad names (and links) in matrix order, e.g. finger1_distal; default matrixN
 
     def validate(self) -> None:
         if self.baudrate <= 0:
@@ -172,13 +173,18 @@ class Dsacon32(TactileArray[Dsacon32Options]):
         self.sensor = c.SensorInfo.decode(self._request(c.query_sensor_configuration(), check_size=False))
         self.matrices = [c.MatrixInfo.decode(self._request(c.query_matrix_configuration(m), check_size=False))
                          for m in range(self.sensor.nb_matrices)]
+        names = self.options.matrix_names
+        if names and len(names) != len(self.matrices):
+            raise ConfigError(f"{len(names)} matrix_names for a controller with {len(self.matrices)} matrices",
+                              key="matrix_names", value=list(names))
         pads = []
         for m, mi in enumerate(self.matrices):
             # texel height is the pitch along y (rows), width along x (columns); the sheet gives mm
             # f32 on the wire: 2.3 arrives as 2.2999999523; a µm is far below any texel
             pitch_m = (round(mi.texel_height_mm, 3) * 1e-3, round(mi.texel_width_mm, 3) * 1e-3)
-            pads.append(PadGeometry(name=f"matrix{m}", rows=mi.cells_y, cols=mi.cells_x, pitch_m=pitch_m,
-                                    link=f"matrix{m}", origin_m=(0.0, 0.0)))
+            name = names[m] if names else f"matrix{m}"
+            pads.append(PadGeometry(name=name, rows=mi.cells_y, cols=mi.cells_x, pitch_m=pitch_m, link=name,
+                                    origin_m=(0.0, 0.0)))
         self._geometry = TactileGeometry(tuple(pads), "Pa" if self._calibration else "counts")
         self._nb_cells = sum(mi.cells for mi in self.matrices)
         # from now on a corrupted size field is rejected at once instead of stalling the stream
