@@ -24,7 +24,9 @@ from touchstack.drivers import txlink_codec as tc
 
 log = logging.getLogger(__name__)
 
-PTY_OUT_CAP = 64 * 1024  # a USB-serial device's host-bound buffering; beyond it bytes are lost (counted as overrun)
+PTY_OUT_CAP = 64 * 1024  # host-bound bytes held beyond the kernel pty buffer (~20 KiB): room for a reader that lags
+# in --fast mode; beyond it the oldest are lost (counted as overrun). A host that opens late may see up to this much
+# old data (pyserial flushes only the kernel's part): drivers resync and take time from device timestamps.
 TCP_OUT_CAP = 256 * 1024 * 1024  # local sockets: generous, a camera pushes ~30 MB/s
 
 
