@@ -88,7 +88,8 @@ class FamilyMapping:
     streams: Callable[[Any, str], tuple[StreamSpec, ...]]  # (driver, device name) -> streams it publishes
     convert: Callable[[Any, Context], Messages]  # (frame, context) -> messages
     commands: tuple[CommandSpec, ...] = ()
-    describe: Callable[[Any], dict[str, Any]] = lambda dev: {}  # extra info for the queryable (e.g. pad geometry)
+    #: (driver, device name) -> extra info for the queryable (e.g. pad geometry)
+    describe: Callable[[Any, str], dict[str, Any]] = lambda dev, name: {}
 
 
 # --- gripper ------------------------------------------------------------------------------------------------------
@@ -106,7 +107,7 @@ def _close(g: Gripper[Any], msg: Any) -> str:
     return "closing"
 
 
-def _describe_gripper(g: Gripper[Any]) -> dict[str, Any]:
+def _describe_gripper(g: Gripper[Any], name: str) -> dict[str, Any]:
     lim = g.limits
     return {"limits": {"min_position_m": lim.min_position_m, "max_position_m": lim.max_position_m,
                        "max_velocity_m_s": lim.max_velocity_m_s, "max_effort_n": lim.max_effort_n}}
@@ -218,7 +219,7 @@ def rgbd_messages(f: RgbdFrame, ctx: Context) -> Messages:
                                                               camera_info_msg(f, ctx.device))]
 
 
-def _describe_camera(cam: RgbdCamera[Any]) -> dict[str, Any]:
+def _describe_camera(cam: RgbdCamera[Any], name: str) -> dict[str, Any]:
     k = cam.intrinsics
     return {"depth_scale_m": cam.depth_scale_m, "intrinsics": {
         "width": k.width, "height": k.height, "fx": k.fx, "fy": k.fy, "ppx": k.ppx, "ppy": k.ppy, "model": k.model,
@@ -264,16 +265,16 @@ MAPPINGS: dict[str, FamilyMapping] = {
         _fixed(StreamSpec("tactile", TACTILE_STATE, "taxel values per pad in the geometry's units"),
                StreamSpec("tactile_raw", TACTILE_STATE, "raw taxel counts per pad")),
         tactile_messages, (_TARE,),
-        lambda dev: {"geometry": geometry_info(dev.geometry, dev.name)}),
+        lambda dev, name: {"geometry": geometry_info(dev.geometry, name)}),
     "pressure": FamilyMapping(_pressure_streams, pressure_messages, (_TARE,),
-                              lambda dev: {"channels": dev.channel_count}),
+                              lambda dev, name: {"channels": dev.channel_count}),
     "rgbd_camera": FamilyMapping(
         _fixed(StreamSpec("color", IMAGE, "rgb8"), StreamSpec("depth", IMAGE, "16UC1 mm (or 32FC1 m), aligned to color"),
                StreamSpec("camera_info", CAMERA_INFO, "color intrinsics")),
         rgbd_messages, (), _describe_camera),
     "fingertip": FamilyMapping(
         _fixed(StreamSpec("biotac", BIOTAC_HAND, "one BioTacData per frame (pdc, pac, tdc, tac, electrodes)")),
-        fingertip_messages, (), lambda dev: {"sensors": list(dev.sensors)}),
+        fingertip_messages, (), lambda dev, name: {"sensors": list(dev.sensors)}),
 }
 
 

@@ -146,7 +146,7 @@ class DeviceNode:
         self._ctx = Context(device=self.name, serial=info.serial)
         self._description = {}
         for src, mp in self.sources:
-            self._description.update(mp.describe(src))
+            self._description.update(mp.describe(src, self.name))
 
     # -- streaming -------------------------------------------------------------------------------------------------
     def _read_loop(self, source: Any, mapping: FamilyMapping) -> None:
