@@ -292,3 +292,37 @@ def test_calibration_file_matches_the_emulated_sensor() -> None:
     p = np.array([1e3, 1e4, 6e4, 1.5e5])
     counts = resp.counts(p)
     assert np.interp(counts, table[:, 0], table[:, 1]) == pytest.approx(p, rel=0.02)
+
+
+def test_bad_input_in_the_stream_is_counted_and_skipped() -> None:
+    """Bytes the emulator never sends (an RLE overflow with a valid CRC, an unknown id) fed to the driver's stream
+    handling directly: each is counted by kind, the good frames around them arrive, nothing raises."""
+    from touchstack.drivers.frames import PadGeometry, TactileGeometry
+    from touchstack.drivers.base import State
+
+    dev = Dsacon32("/dev/null", name="dsa")
+    dev._geometry = TactileGeometry((PadGeometry("m0", 8, 5, (2.3e-3, 2.3e-3)),), "counts")
+    dev._nb_cells = 40
+    dev._decoder.size_limits = c.response_size_limits(40)
+    dev._streaming, dev._state = True, State.RUNNING
+    tex = np.arange(40, dtype=np.uint16)
+
+    def frame(ts: int) -> bytes:
+        return c.encode_packet(0, c.encode_full_frame(ts, tex, rle=True))
+
+    overflow = c.encode_packet(0, c.encode_full_frame(100, np.zeros(40, np.uint16), rle=True)[:5]
+                               + np.array([0xF000] * 3, "<u2").tobytes())  # 45 cells for 40
+    bad_crc = bytearray(frame(133))
+    bad_crc[12] ^= 1
+    stream = (frame(67) + overflow + b"\x1b[5n" + c.encode_packet(0x42, b"??") + bytes(bad_crc) + frame(167)[:20]
+              + b"\xaa\x55garbage" + frame(200) + frame(233))
+    for i in range(0, len(stream), 7):  # in arbitrary pieces, as a serial port delivers them
+        dev._on_bytes(stream[i:i + 7])
+    got = []
+    while dev._frames:
+        got.append(dev._frames.popleft())
+    assert [f.timestamp_ms for f in got] == [67, 200, 233]
+    assert all(np.array_equal(f.raw[0].ravel(), tex) for f in got)
+    assert dev.rejected["frame_format"] == 1 and dev.rejected["unknown_id"] == 1 and dev.rejected["crc"] >= 1
+    assert dev.health.snapshot()["drops"] == 3  # 100, 133, 167 are missing from the device's 33 ms sequence
+    assert got[1].seq - got[0].seq == 4
