@@ -108,38 +108,62 @@ def test_slosh_mode_matches_the_cylinder_formula() -> None:
     assert z_visc > 5 * zeta
 
 
-def _swing(name: str, state: str | None) -> np.ndarray:
-    """Tilt the object's base back and forth (a kinematic roll about x at 0.6 Hz, as seed 000's wrist) and record
-    the horizontal reaction the object's base must exert: the internal moving mass shows up here."""
+def _roll(name: str, state: str | None) -> np.ndarray:
+    """Roll the object about a horizontal axis through its centre of mass, back and forth at constant speed (a
+    triangle wave, 0.6 Hz, ±0.5 rad: seed 000's wrist roll), and return the lateral force its holder must apply,
+    dP/dt of the total momentum. A rigid body turning about its centre of mass needs none; moving contents do."""
     w = World(seed=0)
     try:
         obj = O.build_object(w, name, state)
-        cid = p.createConstraint(obj.body, -1, -1, -1, p.JOINT_FIXED, (0, 0, 0), (0, 0, 0), (0, 0, 0.5),
-                                 physicsClientId=w.client)
-        p.changeConstraint(cid, maxForce=1000, physicsClientId=w.client)
-        out = []
-        for i in range(4000):
+        cl, b = w.client, obj.body
+        links = list(range(p.getNumJoints(b, physicsClientId=cl)))
+        masses = np.array([p.getDynamicsInfo(b, i, physicsClientId=cl)[0] for i in [-1] + links])
+
+        def momentum_and_com() -> tuple[np.ndarray, np.ndarray]:
+            pos = [p.getBasePositionAndOrientation(b, physicsClientId=cl)[0]]
+            vel = [p.getBaseVelocity(b, physicsClientId=cl)[0]]
+            for st in p.getLinkStates(b, links, computeLinkVelocity=1, physicsClientId=cl) if links else []:
+                pos.append(st[0])
+                vel.append(st[6])
+            return masses @ np.asarray(vel), masses @ np.asarray(pos) / masses.sum()
+
+        base_pos, base_orn = p.getBasePositionAndOrientation(b, physicsClientId=cl)
+        _, com = momentum_and_com()
+        inv = p.invertTransform(base_pos, base_orn)
+        com_in_base = p.multiplyTransforms(inv[0], inv[1], com.tolist(), (0, 0, 0, 1))[0]
+        cid = p.createConstraint(b, -1, -1, -1, p.JOINT_FIXED, (0, 0, 0), com_in_base, com.tolist(),
+                                 physicsClientId=cl)
+        forces, prev = [], None
+        for i in range(5000):
             t = i * w.dt_s
-            ang = 0.5 * math.copysign(1.0, math.sin(2 * math.pi * 0.6 * t)) * min(1.0, t)  # reversals
-            p.changeConstraint(cid, (0, 0, 0.5), p.getQuaternionFromEuler((ang, 0, 0)), maxForce=1000,
-                               physicsClientId=w.client)
+            phase = (t * 0.6) % 1.0
+            ang = 0.5 * (4 * phase - 1 if phase < 0.5 else 3 - 4 * phase) * min(1.0, t)
+            p.changeConstraint(cid, com.tolist(), p.getQuaternionFromEuler((ang, 0, 0)), maxForce=2000,
+                               physicsClientId=cl)
             w.step()
-            out.append(p.getConstraintState(cid, physicsClientId=w.client)[1])
-        return np.asarray(out)
+            mom, _ = momentum_and_com()
+            if prev is not None:
+                forces.append((mom[1] - prev[1]) / w.dt_s)
+            prev = mom
+        return np.asarray(forces)
     finally:
         w.close()
 
 
+def _hf_std(x: np.ndarray, fs: float = 1000.0, fc: float = 5.0) -> float:
+    """Standard deviation after seed 000's first-order 5 Hz high-pass, skipping the start-up second."""
+    a = math.exp(-2 * math.pi * fc / fs)
+    y, prev, out = 0.0, x[0], []
+    for v in x:
+        y = a * (y + v - prev)
+        prev = v
+        out.append(y)
+    return float(np.std(out[1500:]))
+
+
 def test_liquid_sloshes_and_a_rigid_dummy_does_not() -> None:
-    filled = _swing("juice_bottle_a", "half_closed")
-    dummy = _swing("dummy", None)
-    # high-frequency content of the lateral reaction after the motion starts (5 Hz first-order high-pass)
-    def hf(x: np.ndarray) -> float:
-        a = math.exp(-2 * math.pi * 5.0 * 0.001)
-        y, prev, acc = 0.0, x[0], []
-        for v in x:
-            y = a * (y + v - prev)
-            prev = v
-            acc.append(y)
-        return float(np.std(acc[1500:]))
-    assert hf(filled) > 3 * hf(dummy)
+    filled = _hf_std(_roll("juice_bottle_a", "half_closed"))
+    empty = _hf_std(_roll("juice_bottle_a", "empty_closed"))
+    dummy = _hf_std(_roll("dummy", None))
+    assert filled > 0.005  # N: the slosh mass swings at each reversal
+    assert filled > 20 * max(empty, dummy, 1e-6)
