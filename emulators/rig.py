@@ -567,6 +567,8 @@ class Rig:
 
     def wait_until(self, t_s: float, timeout_s: float = 10.0) -> None:
         """Block until simulation time reaches ``t_s`` (threaded rigs)."""
+        if self.manual:
+            raise RuntimeError("wait_until() needs the rig's clock; a manual rig advances with advance()")
         deadline = time.monotonic() + timeout_s
         while self.world.time_s < t_s:
             if self.error is not None:
@@ -592,6 +594,9 @@ class Rig:
         if self._thread is None:  # manual mode: apply between advances
             with self._lock:
                 return self._apply(cmd)
+        if self._stop.is_set():
+            raise RuntimeError(f"rig {self.spec.name} is not running"
+                               + (f" (physics thread failed: {self.error!r})" if self.error else ""))
         fut: Future[dict[str, Any]] = Future()
         self._cmds.append((cmd, fut))
         return fut.result(timeout=timeout_s)
