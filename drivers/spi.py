@@ -210,12 +210,13 @@ class LinkTransport(SpiTransport):
 
     A batch that gets no reply (dropped on the link) or an error answer reads as MISO floating high (0xFF): every
     word in it is then missing, and the stream goes on; ``lost_batches`` counts them. Two in a row raise
-    DeviceTimeout (link stalled or rig gone).
+    DeviceTimeout (link stalled or rig gone). The deadline is generous (a batch is 10 ms of sim time) so a loaded
+    machine does not turn a slow reply into a lost frame.
     """
 
     MAX_PAYLOAD = 0xFFFF
 
-    def __init__(self, port: str, bit_rate_hz: int, *, timeout_s: float = 0.5) -> None:
+    def __init__(self, port: str, bit_rate_hz: int, *, timeout_s: float = 2.0) -> None:
         super().__init__(port, bit_rate_hz)
         from .txlink import TxLink
 

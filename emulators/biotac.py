@@ -3,10 +3,11 @@ delay, property answers) and two signal sources.
 
 * ``source = "physics"`` (default): :class:`~touchstack.emulators.biotac_physics.PhysicsSource` turns the contacts on
   each BioTac's pad in the rig's scene into fluid pressure, vibration, electrode impedances and core temperature.
-* ``source = "replay:<npz file>:<trial>"``: :class:`ReplaySource` plays a ``biotac_penn`` recording. Each sensor hands
-  out its recorded samples channel by channel in recorded order (the n-th PAC command gets the n-th recorded PAC
-  sample, the n-th E5 command the n-th recorded E5 value), so a host sampling with the default sequence receives the
-  recording value for value, whatever the link's timing. Sensor k plays ``finger_k``; at the end it starts over.
+* ``source = "replay:<npz file>:<trial>"``: :class:`ReplaySource` plays a ``biotac_penn`` recording. The sensor's
+  sample clock is its count of sampling commands (slots, 4400 per recorded second): slot n plays the recording at
+  n / 4400 s, i.e. frame n // 44 for the 100 Hz channels and PAC sample n // 2 (2200 Hz). A host sampling with the
+  default sequence therefore receives the recording value for value, whatever the link's timing; another sequence
+  sees the recording at its true pace. Sensor k plays ``finger_k``; at the end the recording starts over.
 
 Protocol (protocols/biotac.md): sensors see a chip-select mask per SPI shift (0x07 = all, a command broadcast).
 Each sensor works in 16-bit words: a sample command ``1SSSSSSP`` starts a conversion; the next word clocked out of
@@ -36,8 +37,9 @@ _WORDS = [bytes(w) for w in bt.WORD_TABLE.tolist()]  # encoded word of every 12-
 
 
 class SignalSource(Protocol):
-    def sample(self, sensor: int, channel: int, t_s: float) -> int:
-        """Raw 12-bit count of ``channel`` on ``sensor`` for a conversion started at ``t_s``."""
+    def sample(self, sensor: int, channel: int, t_s: float, slot: int) -> int:
+        """Raw 12-bit count of ``channel`` on ``sensor`` for a conversion started at ``t_s``; ``slot`` is the
+        sensor's count of sampling commands before this one (its sample clock)."""
         ...
 
     def step(self, t_s: float) -> None:
@@ -48,9 +50,11 @@ class SignalSource(Protocol):
 # --- replay ---------------------------------------------------------------------------------------------------
 
 class ReplaySource:
-    """Recorded counts from a biotac_penn npz trial, handed out per channel in recorded order."""
+    """Recorded counts from a biotac_penn npz trial at the sensor's sample clock (see the module docstring)."""
 
     FINGERS = ("finger_0", "finger_1")
+    SLOTS_PER_FRAME = 44  # the recordings were made with the default sequence: 44 slots per 100 Hz frame
+    SLOTS_PER_PAC = 2
 
     def __init__(self, path: str | Path, trial: str) -> None:
         p = Path(path)
@@ -77,21 +81,21 @@ class ReplaySource:
         self.path = p
         self.trial = trial
         self.frames = len(self.streams[0][bt.Channel.PDC])
-        self._next: list[dict[int, int]] = [dict.fromkeys(s, 0) for s in self.streams]
-        self.wraps = 0
+        self.slots = self.frames * self.SLOTS_PER_FRAME  # one pass through the recording
 
-    def sample(self, sensor: int, channel: int, t_s: float) -> int:
+    def sample(self, sensor: int, channel: int, t_s: float, slot: int) -> int:
         if sensor >= len(self.streams):
             return bt.FULL_SCALE // 2
         data = self.streams[sensor].get(channel)
         if data is None:  # a channel the recording lacks (HAL, E20+): mid-scale
             return bt.FULL_SCALE // 2
-        i = self._next[sensor][channel]
-        if i >= len(data):
-            i = 0
-            self.wraps += 1
-        self._next[sensor][channel] = i + 1
+        n = slot % self.slots
+        i = n // self.SLOTS_PER_PAC if channel == bt.Channel.PAC else n // self.SLOTS_PER_FRAME
         return int(data[i])
+
+    def frame_of(self, slot: int) -> int:
+        """The recorded frame slot ``slot`` plays."""
+        return (slot % self.slots) // self.SLOTS_PER_FRAME
 
     def step(self, t_s: float) -> None:
         pass
@@ -132,7 +136,8 @@ class SensorSlave:
     silent_after_s: float | None = None  # stops answering (MISO floats) from this time on
     counts: SlaveCounts = field(default_factory=SlaveCounts)
     _out: bytes = b"\x01\x01"  # the word the next read shifts out
-    _pending: tuple[int, float] | None = None  # (channel, command end time) of a conversion in progress
+    _pending: tuple[int, float, int] | None = None  # (channel, command end time, slot) of a conversion in progress
+    slot: int = 0  # sampling commands received: the sensor's sample clock
     _last_word_end_s: float = -1.0
     _last_data: bytes | None = None
     _prop: bytearray | None = None  # property answer being clocked out
@@ -142,8 +147,10 @@ class SensorSlave:
 
     def shift(self, mosi: bytes, t_s: float, byte_s: float) -> bytes:
         """This sensor is selected for ``mosi`` starting at ``t_s``; returns what it drives on MISO."""
-        if self.silent(t_s):
+        if self.silent_after_s is not None and t_s >= self.silent_after_s:
             return bytes([_IDLE]) * len(mosi)
+        if len(mosi) == 2 and self._prop is None:  # the common case: one word
+            return self._word(mosi[0], mosi[1], t_s, t_s + 2 * byte_s)
         out = bytearray()
         i, t = 0, t_s
         while i < len(mosi):
@@ -166,12 +173,12 @@ class SensorSlave:
 
     def _respond(self, t_s: float) -> bytes:
         if self._pending is not None:
-            channel, t_cmd = self._pending
+            channel, t_cmd, slot = self._pending
             self._pending = None
             if t_s - t_cmd < bt.AFTER_SAMPLE_DELAY_S - _EPS_S:
                 self._out = self._error(bt.ERR_INSUFFICIENT_SAMPLING_DELAY)
             else:
-                value = int(self.source.sample(self.index, channel, t_cmd))
+                value = int(self.source.sample(self.index, channel, t_cmd, slot))
                 self.counts.samples += 1
                 word = _WORDS[0 if value < 0 else bt.FULL_SCALE if value > bt.FULL_SCALE else value]
                 self._last_data = word
@@ -196,6 +203,8 @@ class SensorSlave:
         self._last_word_end_s = t_end
         if b0 == 0x00:  # a read: nothing to do
             return out
+        if b0 not in (bt.READ_COMMAND, bt.RESEND_COMMAND):
+            self.slot += 1  # every command word takes a slot of the sample clock, good or bad
         if b0 & 0x80:
             if not bt.parity_ok(b0):
                 self.counts.parity_errors += 1
@@ -205,7 +214,7 @@ class SensorSlave:
             else:
                 ch = bt.command_channel(b0)
                 if ch in self.channels:
-                    self._pending = (int(ch), t_end)
+                    self._pending = (int(ch), t_end, self.slot - 1)
                 else:
                     self._out = self._error(bt.ERR_CHANNEL_NOT_RECOGNISED)
         elif b0 == bt.READ_COMMAND:
@@ -243,16 +252,20 @@ def sensor_properties(serial: str, firmware: str, flex: str, cpu_khz: int,
 class BioTacBus:
     """Up to three sensors sharing MOSI/MISO/SCLK, one chip select each."""
 
+    _selected: dict[int, list[SensorSlave]]
+
     def __init__(self, slaves: list[SensorSlave | None], bit_rate_hz: float) -> None:
         if len(slaves) > bt.MAX_SENSORS:
             raise ValueError(f"at most {bt.MAX_SENSORS} BioTacs per adapter, got {len(slaves)}")
         self.slaves = slaves
         self.byte_s = 8.0 / bit_rate_hz
         self._batches: dict[bytes, spi_codec.SpiBatch] = {}
+        self.bad_batches = 0
+        self._selected = {m: [s for k, s in enumerate(slaves) if s is not None and m & (1 << k)] for m in range(256)}
 
     def shift(self, mosi: bytes, chip_select: int, t_s: float) -> bytes:
-        outs = [s.shift(mosi, t_s, self.byte_s) for k, s in enumerate(self.slaves)
-                if s is not None and chip_select & (1 << k)]
+        byte_s = self.byte_s
+        outs = [s.shift(mosi, t_s, byte_s) for s in self._selected[chip_select & 0xFF]]
         if not outs:
             return bytes([_IDLE]) * len(mosi)
         if len(outs) == 1:
@@ -265,14 +278,17 @@ class BioTacBus:
         """An adapter batch from the link (``spi_codec``): executed on the simulation clock from ``t_s``."""
         batch = self._batches.get(payload)
         if batch is None:
-            batch = spi_codec.decode_batch(payload)
+            try:
+                batch = spi_codec.decode_batch(payload)
+            except ValueError:
+                self.bad_batches += 1  # garbled on the way (a link fault): the adapter runs nothing, MISO floats
+                return b"\xff" * len(payload)
             if len(self._batches) > 8:
                 self._batches.clear()
             self._batches[payload] = batch
-        miso = bytearray(b"\xff" * len(payload))
-        for seg in batch.segments(8.0 / self.byte_s):
-            miso[seg.offset:seg.offset + len(seg.mosi)] = self.shift(seg.mosi, seg.select, t_s + seg.start_s)
-        return bytes(miso)
+        parts = [self.shift(seg.mosi, seg.select, t_s + seg.start_s) for seg in batch.segments(8.0 / self.byte_s)]
+        miso = b"".join(parts)  # segments are contiguous: each starts where the previous one ended
+        return miso + b"\xff" * (len(payload) - len(miso))
 
 
 DEFAULT_SERIALS = ("BT1207A2J13B0041", "BT1207A2J13B0042", "BT1207A2J13B0043")

@@ -153,7 +153,7 @@ class PhysicsSource:
         s.contact_centre_m = (f[:, None] * xy).sum(0) / f.sum() if f.sum() > 0 else None
 
     # -- sampling -----------------------------------------------------------------------------------------------
-    def sample(self, sensor: int, channel: int, t_s: float) -> int:
+    def sample(self, sensor: int, channel: int, t_s: float, slot: int = 0) -> int:
         if sensor >= len(self.sensors):
             return bt.FULL_SCALE // 2
         s = self.sensors[sensor]

@@ -44,7 +44,7 @@ def assert_frame_matches(frames: tuple, rec: dict[str, np.ndarray], k: int, allo
                                 (f.raw_pac, rec[pre + "pac"][k], f.pac_pa),
                                 (f.raw_electrodes, rec[pre + "electrodes"][k], f.electrodes_ohm)):
             bad = got == -1
-            assert allow_missing or not bad.any()
+            assert allow_missing or not bad.any(), (k, f.sensor, f.missing)
             assert np.array_equal(got[~bad], want[~bad].astype(np.int64)), (k, f.sensor)
             assert np.isnan(phys[bad]).all() and not np.isnan(phys[~bad]).any()
             missing += int(bad.sum())

@@ -43,14 +43,18 @@ def test_registered_and_source_parsing() -> None:
 
 
 def test_sample_then_read_gives_the_recorded_value(cork: dict[str, np.ndarray]) -> None:
+    """Commands of the default sequence, one slot at a time: slot n plays the recording at n / 4400 s."""
     emu = replay_emulator()
-    w0, w1 = sample(emu, bt.command_byte(bt.Channel.PDC), 0.0)
-    assert bt.decode_word(*w0) == cork[f"{TRIAL}__finger_0__pdc"][0]
-    assert bt.decode_word(*w1) == cork[f"{TRIAL}__finger_1__pdc"][0]
-    w0, _ = sample(emu, bt.command_byte(bt.Channel.PDC), 1e-3)
-    assert bt.decode_word(*w0) == cork[f"{TRIAL}__finger_0__pdc"][1]
-    pac = [bt.decode_word(*sample(emu, 0x80, 2e-3 + i * 1e-3)[0]) for i in range(23)]
-    assert pac == list(cork[f"{TRIAL}__finger_0__pac"].ravel()[:23])
+    seq = bt.sequence("default")
+    for frame in range(2):
+        got = [sample(emu, cmd, (frame * 44 + i) * 1e-3) for i, cmd in enumerate(seq.commands)]
+        for k in (0, 1):
+            words = [bt.decode_word(*g[k]) for g in got]
+            pre = f"{TRIAL}__finger_{k}__"
+            assert words[1::2] == list(cork[pre + "pac"][frame])
+            assert words[0:38:2] == list(cork[pre + "electrodes"][frame])
+            assert words[38::2] == [cork[pre + c][frame] for c in ("pdc", "tac", "tdc")]
+    assert emu.bus.slaves[0].slot == 88  # type: ignore[union-attr]
 
 
 def test_read_sooner_than_50us_is_an_error_word() -> None:
