@@ -72,10 +72,10 @@ class Motor:
 
     def __init__(self, p: dict[str, Any], rng: np.random.Generator) -> None:
         self.rng = rng
-        self.newton_per_amp = (p["torque_constant_nm_a"] * p["gear_ratio"] * p["gear_efficiency"]
+        self.newton_per_amp: float = (p["torque_constant_nm_a"] * p["gear_ratio"] * p["gear_efficiency"]
                                / (2.0 * p["pinion_radius_m"]))
         self.opening_per_rad_m = 2.0 * p["pinion_radius_m"] / p["gear_ratio"]
-        self.counts_per_m = p["encoder_counts_per_rev"] / (2 * math.pi * self.opening_per_rad_m)
+        self.counts_per_m: float = p["encoder_counts_per_rev"] / (2 * math.pi * self.opening_per_rad_m)
         self.backlash_m = float(p["backlash_m"])
         self.no_load_a = p["no_load_current_ma"] / 1000.0
         self.max_speed_m_s = p["max_speed_mm_s"] / 1000.0
@@ -149,10 +149,12 @@ class TaxelChain:
             sens = sens * (1.0 + self.drift["sensitivity_per_k"] * self.temp_k)
             off = off + self.drift["offset_counts_per_k"] * self.temp_k
         v = off + sens * self.sat_n * (1.0 - np.exp(-f / self.sat_n)) + self.rng.normal(0.0, self.noise, f.shape)
-        return np.clip(np.rint(v), 0, self.full).astype(np.int64)
+        out: np.ndarray = np.clip(np.rint(v), 0, self.full).astype(np.int64)
+        return out
 
     def to_mn(self, counts: np.ndarray) -> np.ndarray:
-        return np.rint((counts - self.zero) * self.gain_mn).astype(np.int64)
+        out: np.ndarray = np.rint((counts - self.zero) * self.gain_mn).astype(np.int64)
+        return out
 
 
 # --- firmware -----------------------------------------------------------------------------------------------------
@@ -214,7 +216,7 @@ class TeensyFirmware:
         self.min_open_m = float(fingers["min_opening_m"])
         self.max_open_m = float(fingers["max_opening_m"])
         self.hw_force_n = self.p["motor"]["max_current_ma"] / 1000.0 * self.motor.newton_per_amp
-        self.ilim_ma = float(self.p["motor"]["default_current_limit_ma"])
+        self.ilim_ma: float = float(self.p["motor"]["default_current_limit_ma"])
         self.flim_n = min(float(fingers["default_force_limit_n"]), self.ilim_ma / 1000.0 * self.motor.newton_per_amp)
         self.vlim_m_s = fingers["default_speed_limit_mm_s"] / 1000.0
         self.require_crc = False
@@ -226,6 +228,7 @@ class TeensyFirmware:
         self.force_n = 0.0
         self.test: TestRun | None = None
         self.test_count = 0
+        self._pending: list[Callable[[], None]] = []
         self.last_report: dict[str, str] = {}
         self.fault = ""
         self.seq = 0
@@ -321,6 +324,13 @@ class TeensyFirmware:
         for text in out.info:
             self.send_line(c.info_line(text))
         self.send_line(c.ok_line(cmd.name if cmd.name != "ID" else "VER", out.values, cmd.req_id))
+        self._flush_events()
+
+    def _flush_events(self) -> None:
+        """Events a command caused go out after its reply."""
+        pending, self._pending = self._pending, []
+        for fn in pending:
+            fn()
 
     def _dispatch(self, cmd: c.Command) -> Out:
         h = self._handlers.get(cmd.name)
@@ -354,6 +364,7 @@ class TeensyFirmware:
             self._can(c.FN_REPLY, c.CanReply(cc.op, cc.req, int(e.code)).pack())
             return
         self._can(c.FN_REPLY, c.CanReply(cc.op, cc.req, 0, len(out.info), out.can_value).pack())
+        self._flush_events()
 
     def _can(self, function: int, payload: bytes) -> None:
         if self._send_can is not None:
@@ -567,7 +578,7 @@ class TeensyFirmware:
         self.rate_hz = new["rate"]
         self._next_frame_s = self.t_s
         self.mode = "test"
-        self._event_phase()
+        self._pending.append(self._event_phase)
         return Out(["STARTED", f"n={self.test_count}"] + [f"{k}={v:g}" for k, v in new.items()],
                    self.test_count)
 

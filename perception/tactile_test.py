@@ -23,7 +23,8 @@ def peak_row_index(forces_n: ArrayLike) -> int:
 def clean_tactile_test(forces_n: ArrayLike) -> FloatArray:
     """The (14,) vector representing one tactile test: the row of ``forces_n`` (N, 14) with the highest sum."""
     m = _matrix(forces_n)
-    return m[peak_row_index(m)].copy()
+    row: FloatArray = m[peak_row_index(m)].copy()
+    return row
 
 
 def clean_tactile_tests(tests: list[ArrayLike]) -> FloatArray:

@@ -84,8 +84,9 @@ def test_corrupted_lines_are_rejected_counted_and_survived(tmp_path: Any) -> Non
             frames = [g.read_frame(timeout_s=5.0) for _ in range(1500)]
             hits = rig.slots["gripper"].faults.counts.corrupted - before
             assert hits == 40
-            # every hit byte spoils its line: rejected and counted (two hits can share a line)
-            assert 0 < g.rejected_lines <= hits
+            # every hit byte spoils its line: rejected and counted (two hits can share a line; a flip that makes a
+            # '\n', e.g. '*' 0x2A → 0x0A, splits one line into two rejected pieces)
+            assert 0 < g.rejected_lines <= 2 * hits
             assert g.health.protocol_errors == g.rejected_lines
             assert g.health.drops >= 1
             seqs = [f.extra["device_seq"] for f in frames]

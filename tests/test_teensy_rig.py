@@ -4,8 +4,10 @@ lines injected by the rig rejected and counted."""
 
 from __future__ import annotations
 
-import json
 import os
+import pty
+import select
+import signal
 import subprocess
 import sys
 import threading
@@ -51,7 +53,7 @@ def test_a_person_at_a_terminal_can_query_open_close_and_test(tmp_path: Path) ->
             assert c.unseal(ver.encode()).has_crc  # the device always seals its lines
             help_lines = _typed(port, "help", "OK HELP")
             assert sum(1 for x in help_lines if x.startswith("I ")) == len(c.COMMANDS)
-            assert _typed(port, "frob", "ERR")[-1].startswith("ERR 1 ?") is False  # names the command
+            assert _typed(port, "frob", "ERR")[-1].startswith("ERR 1 FROB unknown command FROB; send HELP")
             assert _typed(port, "open", "OK OPEN")
             _typed(port, "close 3", "OK CLOSE")
             time.sleep(0.1)
@@ -61,6 +63,46 @@ def test_a_person_at_a_terminal_can_query_open_close_and_test(tmp_path: Path) ->
             frames = [c.parse_device_line(x.encode()) for x in lines if x.startswith("F ")]
             assert len(frames) > 20
             assert max(sum(f.taxels_mn) for f in frames if isinstance(f, c.Sample)) > 200  # the ball was felt
+
+
+def test_miniterm_itself_at_the_pty(tmp_path: Path) -> None:
+    """pyserial's miniterm on a terminal of its own (a pty), keys typed one at a time, Enter sends CR LF."""
+    with Rig("teensy-gripper", seed=0, speed=None, sets=rig_sets("ball", "hard", "serial"),
+             device_dir=tmp_path) as rig:
+        pid, fd = pty.fork()
+        if pid == 0:  # the child is the person's terminal session
+            os.execv(sys.executable, [sys.executable, "-m", "serial.tools.miniterm", "--eol", "CRLF", "--raw",
+                                      rig.port("gripper"), "115200"])
+        screen = b""
+
+        def watch(until: bytes, timeout_s: float) -> None:
+            nonlocal screen
+            deadline = time.monotonic() + timeout_s
+            while until not in screen and time.monotonic() < deadline:
+                if select.select([fd], [], [], 0.05)[0]:
+                    screen += os.read(fd, 4096)
+            assert until in screen, screen.decode(errors="replace")[-600:]
+
+        try:
+            watch(b"Quit: Ctrl+]", 20.0)
+            for line, until in (("VER", b"OK VER protocol=TSG/1.0"), ("OPEN", b"OK OPEN"), ("CLOSE 3", b"OK CLOSE"),
+                                ("TEST force=3 rate=5", b"EV TEST DONE")):
+                for ch in line:
+                    os.write(fd, ch.encode())
+                    time.sleep(0.005)
+                os.write(fd, b"\r")
+                watch(until, 60.0)
+            os.write(fd, b"\x1d")  # Ctrl-] quits miniterm
+            watch(b"--- exit ---", 10.0)
+        finally:
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            os.waitpid(pid, 0)
+            os.close(fd)
+        text = screen.decode(errors="replace")
+        assert "result=ACQUIRED" in text and "\nF " in text.replace("\r", "")
 
 
 def _emulate(tmp_path: Path, name: str, sets: list[str], speed: list[str]) -> tuple[subprocess.Popen[str], Path]:
@@ -152,7 +194,7 @@ def test_corrupted_lines_from_the_rig_are_rejected_and_counted(tmp_path: Path) -
             hits = rig.slots["gripper"].faults.counts.corrupted - before
             h = g.health.snapshot()
     assert 10 <= hits <= 30
-    assert 0 < h["protocol_errors"] == g.rejected_lines <= hits
+    assert 0 < h["protocol_errors"] == g.rejected_lines <= 2 * hits  # a flip to '\n' splits a line in two
     assert h["drops"] >= 1
     assert noisy.result == clean_run.result == "ACQUIRED"
     # every frame that got through is a valid one: no value outside what the device can send
