@@ -291,11 +291,18 @@ class GripperModel:
     def attach_to(self, body: int, link: int, offset_m: tuple[float, float, float] = (0, 0, 0),
                   orientation: tuple[float, float, float, float] = (0, 0, 0, 1)) -> None:
         """Rigidly mount the (floating-base) gripper on ``(body, link)``, e.g. an arm's flange."""
+        cl = self.world.client
         if self._attach is not None:
-            p.removeConstraint(self._attach, physicsClientId=self.world.client)
-        self._attach = p.createConstraint(body, link, self.body, -1, p.JOINT_FIXED, (0, 0, 0), offset_m, (0, 0, 0),
-                                          orientation, physicsClientId=self.world.client)
-        p.changeConstraint(self._attach, maxForce=5000.0, physicsClientId=self.world.client)
+            p.removeConstraint(self._attach, physicsClientId=cl)
+        # constraint frames are relative to each link's centre of mass, not its URDF frame
+        di = p.getDynamicsInfo(body, link, physicsClientId=cl)
+        inv_pos, inv_orn = p.invertTransform(di[3], di[4])
+        ppos, porn = p.multiplyTransforms(inv_pos, inv_orn, offset_m, orientation)
+        dc = p.getDynamicsInfo(self.body, -1, physicsClientId=cl)
+        cpos, corn = p.invertTransform(dc[3], dc[4])
+        self._attach = p.createConstraint(body, link, self.body, -1, p.JOINT_FIXED, (0, 0, 0), ppos, cpos,
+                                          porn, corn, physicsClientId=cl)
+        p.changeConstraint(self._attach, maxForce=5000.0, physicsClientId=cl)
 
     def open_fully(self) -> None:
         """Reset the jaw to fully open instantly (between trials); other joints to 0."""

@@ -32,6 +32,7 @@ DOWN = tuple(p.getQuaternionFromEuler((math.pi, 0.0, 0.0)))  # gripper +z (appro
 # pad rows (u) along +y, pad columns (v) along -z
 SIDE = tuple(p.getQuaternionFromEuler((-math.pi / 2, 0.0, 0.0)))
 STAGING_Y_M = 0.35  # spacing of waiting objects along +y
+HAND_OFFSET_M = 0.075  # our palm sits beyond the Panda hand body (~6 cm long along its z) and its parked fingers
 FLOOR_FRICTION = 0.8
 
 
@@ -64,8 +65,8 @@ class ArmModel:
     def set_joint_positions(self, q: list[float] | np.ndarray, speed_scale: float = 0.3) -> None:
         for j, qj in zip(self.ARM_JOINTS, q):
             p.setJointMotorControl2(self.body, j, p.POSITION_CONTROL, float(qj), force=self.MAX_TORQUE_NM[j],
-                                    maxVelocity=self.MAX_VELOCITY_RAD_S[j] * speed_scale,
-                                    physicsClientId=self.world.client)
+                                    maxVelocity=self.MAX_VELOCITY_RAD_S[j] * speed_scale, positionGain=0.3,
+                                    velocityGain=1.0, physicsClientId=self.world.client)
 
     def reset_joint_positions(self, q: list[float] | np.ndarray) -> None:
         for j, qj in zip(self.ARM_JOINTS, q):
@@ -88,7 +89,8 @@ class ArmModel:
     def roll_wrist(self, angle_rad: float, speed_rad_s: float = 1.5) -> None:
         """Servo joint 7 (the wrist roll) to ``angle_rad`` at up to ``speed_rad_s``."""
         p.setJointMotorControl2(self.body, 6, p.POSITION_CONTROL, angle_rad, force=self.MAX_TORQUE_NM[6],
-                                maxVelocity=speed_rad_s, physicsClientId=self.world.client)
+                                maxVelocity=speed_rad_s, positionGain=0.3, velocityGain=1.0,
+                                physicsClientId=self.world.client)
 
     @property
     def wrist_angle_rad(self) -> float:
@@ -117,7 +119,8 @@ class Scene:
         obj = obj or self.object
         if obj is None:
             raise ValueError("scene has no object to place; add one with swap_object(name, state)")
-        obj.place((offset_m[0], offset_m[1], 0.0), yaw_rad)
+        gx, gy, _ = self.grasp_point_m
+        obj.place((gx + offset_m[0], gy + offset_m[1], 0.0), yaw_rad)
 
     def rotate_object(self, angle_rad: float) -> None:
         """Turn the active object about its vertical axis (seed 000 rotated containers between trials)."""
@@ -197,13 +200,21 @@ def build_scene(world: "World", spec: dict[str, Any]) -> Scene:
             if arm_name != "panda":
                 raise ValueError(f"[scene] arm {arm_name!r} unknown; the only arm is 'panda'")
             arm = ArmModel(world)
-            # hand pose that puts the gripper where the fixed one would be: the gripper sits 0.01 m past the hand
-            hand_pos = (base[0], base[1], base[2] + 0.01)
-            arm.reset_joint_positions(arm.ik(hand_pos, orient))
-            for _ in range(3):  # IK refinement from the new seed configuration
-                arm.reset_joint_positions(arm.ik(hand_pos, orient))
+            # the gripper mounts HAND_OFFSET_M along the hand's z; ask IK for the hand pose that puts the gripper base
+            # where a fixed gripper would be, then attach it there
+            hand_pos, _ = p.multiplyTransforms(base, orient, (0.0, 0.0, -HAND_OFFSET_M), (0, 0, 0, 1))
+            for _ in range(4):  # IK refinement from the previous solution
+                arm.reset_joint_positions(arm.ik(tuple(hand_pos), orient))  # type: ignore[arg-type]
             hp, ho = arm.hand_pose()
-            g.set_pose(tuple(hp - np.array([0, 0, 0.01])), tuple(ho))  # type: ignore[arg-type]
-            g.attach_to(arm.body, ArmModel.HAND_LINK, (0.0, 0.0, 0.01))
+            gp, go = p.multiplyTransforms(tuple(hp), tuple(ho), (0.0, 0.0, HAND_OFFSET_M), (0, 0, 0, 1))
+            g.set_pose(tuple(gp), tuple(go))  # type: ignore[arg-type]
+            g.attach_to(arm.body, ArmModel.HAND_LINK, (0.0, 0.0, HAND_OFFSET_M))
+            for la in range(-1, p.getNumJoints(arm.body, physicsClientId=cl)):  # the mount is not a collision
+                for lg in range(-1, p.getNumJoints(g.body, physicsClientId=cl)):
+                    p.setCollisionFilterPair(arm.body, g.body, la, lg, 0, physicsClientId=cl)
+            off = _pad_centre_offset(g)
+            scene.grasp_point_m = tuple(np.asarray(gp) + off)  # type: ignore[assignment]
+            for o in scene.objects[:1]:  # stand the first object where the pads actually are
+                o.place((scene.grasp_point_m[0], scene.grasp_point_m[1], 0.0))
             scene.arm = arm
     return scene
