@@ -115,6 +115,8 @@ class ServoModel:
 
     def __post_init__(self) -> None:
         self._cache: dict[str, Item] = {}
+        self._stale = False  # present-value registers are written when something reads them, not every step
+        self._t_s = 0.0
         self.protocol = self.table.protocol
         self.mem = self.table.initial_memory()
         self.temp_c = self.ambient_c
@@ -144,6 +146,8 @@ class ServoModel:
 
     def get(self, name: str) -> int:
         it = self._cache.get(name) or self._item(name)
+        if self._stale and it.access == "R":
+            self._publish(self._t_s)
         return it.decode(int.from_bytes(self.mem[it.address:it.address + it.size], "little"))
 
     def set(self, name: str, value: int) -> None:
@@ -184,6 +188,8 @@ class ServoModel:
         """(error byte, data). Unused addresses inside the table read 0, as on the servo."""
         if address + length > len(self.mem) or length == 0:
             return self._err(c.Error2.ACCESS, c.Error1.RANGE), b""
+        if self._stale:
+            self._publish(self._t_s)
         return self.status_error(), bytes(self.mem[address:address + length])
 
     def _err(self, number: int, bits1: int) -> int:
@@ -402,17 +408,19 @@ class ServoModel:
         elif self.protocol == 1:
             err &= ~0x01
         self.hw_error = err
-        if err & self.get("shutdown") and self.torque_on:
+        self._t_s = t_s
+        self._stale = True
+        if err and err & self.get("shutdown") and self.torque_on:
             self.set("torque_enable", 0)
             if self.protocol == 1 and err & 0x20:
                 self.set("torque_limit", 0)  # 1.0 overload shutdown: Torque Limit drops to 0
-        self._publish(t_s)
 
     def _sense(self) -> None:
         q, qd, tau = self.joint.state()
         self.theta, self.omega, self.torque_nm = self._theta_of(q), qd / self.joint.ratio, tau
 
     def _publish(self, t_s: float) -> None:
+        self._stale = False
         t = self.table
         self.set("present_position", self.raw_position() if self.protocol == 2 else
                  max(0, min(4095, self.raw_position())))

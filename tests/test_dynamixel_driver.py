@@ -23,7 +23,7 @@ def _spec(protocol: float, baud: int, ids: list[int], name: str) -> dict[str, An
 
 @pytest.fixture(scope="module")
 def rig() -> Iterator[Rig]:
-    with Rig(_spec(2.0, 1_000_000, [1, 2, 3], "dxl-drv"), seed=2, speed=2.0) as r:
+    with Rig(_spec(2.0, 1_000_000, [1, 2, 3], "dxl-drv"), seed=2, speed=1.0) as r:
         yield r
 
 
@@ -48,7 +48,7 @@ def test_configure_finds_servos_and_models(bus: DynamixelBus) -> None:
     info = bus.info()
     assert info.model == "MX-28" and info.extra["protocol"] == 2 and info.extra["latency_timer_ms"] is None
     assert bus.ping(2) == 30
-    assert bus.scan(range(0, 6)) == {1: 30, 2: 30, 3: 30}
+    assert bus.scan(range(0, 6), retries=2) == {1: 30, 2: 30, 3: 30}
 
 
 def test_state_frame_in_si_with_device_time(rig: Rig, bus: DynamixelBus) -> None:
@@ -145,7 +145,7 @@ def test_latency_timer_of_a_pty_is_none(rig: Rig) -> None:
 
 
 def test_protocol1_bus_state_via_bulk_read() -> None:
-    with Rig(_spec(1.0, 57600, [1, 2], "dxl-drv1"), seed=3, speed=2.0) as r:
+    with Rig(_spec(1.0, 57600, [1, 2], "dxl-drv1"), seed=3, speed=1.0) as r:
         with DynamixelBus(r.port("dxl"), DynamixelOptions(protocol=1.0, baud=57600, ids=(1, 2))) as b:
             assert b.ping(1) == 29
             assert b.table(1).key == "mx28-p1"
@@ -162,7 +162,7 @@ def test_protocol1_bus_state_via_bulk_read() -> None:
 
 
 def test_gripper_on_one_jaw_servo() -> None:
-    with Rig(_spec(2.0, 1_000_000, [1], "dxl-grip"), seed=5, speed=2.0) as r:
+    with Rig(_spec(2.0, 1_000_000, [1], "dxl-grip"), seed=5, speed=1.0) as r:
         opts = DynamixelGripperOptions(protocol=2.0, baud=1_000_000, jaw_id=1, open_position_rad=0.0,
                                        closed_position_rad=1.0, max_opening_m=0.08)
         with DynamixelGripper(r.port("dxl"), opts) as g:

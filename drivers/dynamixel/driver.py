@@ -306,12 +306,13 @@ class DynamixelBus(ServoBus[DynamixelOptions]):
         self._require_open("ping")
         return self._ping(servo_id)
 
-    def scan(self, ids: Sequence[int] = range(0, 253)) -> dict[int, int]:
+    def scan(self, ids: Sequence[int] = range(0, 253), *, retries: int = 0) -> dict[int, int]:
+        """Ping each id once (``retries`` more on a noisy bus)."""
         self._require_open("scan")
         found: dict[int, int] = {}
         for i in ids:
             try:
-                found[i] = self._ping(i, retries=0)
+                found[i] = self._ping(i, retries=retries)
             except DeviceTimeout:
                 continue
         return found
