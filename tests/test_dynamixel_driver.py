@@ -172,3 +172,35 @@ def test_gripper_on_one_jaw_servo() -> None:
             assert g.read_frame().position_m == pytest.approx(0.04, abs=0.002)
             with pytest.raises(SafetyLimitError):
                 g.command_position(0.2)
+
+
+def test_x_series_load_is_estimated_from_current() -> None:
+    spec = _spec(2.0, 1_000_000, [1], "dxl-xm")
+    spec["devices"]["dxl"]["model"] = "XM430-W350"
+    with Rig(spec, seed=6, speed=1.0) as r:
+        with DynamixelBus(r.port("dxl"), DynamixelOptions(protocol=2.0, baud=1_000_000, ids=(1,))) as b:
+            assert b.ping(1) == 1020 and b.table(1).key == "xm430-w350"
+            emu: Any = r.emulator("dxl")
+            servo = emu.servos[0]
+            j = servo.joint
+            import pybullet as pb
+
+            pb.createConstraint(j.body, j.joints[0], -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0], [0, 0, 0],
+                                physicsClientId=j.client)  # horn against a hard stop
+            b.write(1, "goal_current", 600)  # current-based position mode would use it; PWM mode caps here
+            b.write(1, "torque_enable", 1)
+            b.write(1, "goal_position", 3000)
+            r.wait_until(r.time_s + 0.3, timeout_s=30)
+            st = b.read_state()
+            current_a = st.raw["present_load"][0] * 0.00269  # Present Current (126) in 2.69 mA
+            assert current_a > 1.5  # stalled near the 2.3 A stall current
+            assert st.effort_nm[0] == pytest.approx(current_a * 4.1 / 2.3, rel=0.01)
+            assert 0.6 < st.load_fraction[0] <= 1.01
+
+
+def test_protocol1_soft_gripper_rig_option() -> None:
+    with Rig("soft-gripper", seed=0, speed=1.0, sets=["dxl.protocol=1.0", 'scene.objects=[{name="soup"}]']) as r:
+        with DynamixelBus(r.port("dxl"), DynamixelOptions(protocol=1.0, baud=1_000_000, ids=(1, 2, 3))) as b:
+            assert b.scan(range(1, 4), retries=2) == {1: 29, 2: 29, 3: 29}
+            st = b.read_state()
+            assert st.ids == (1, 2, 3) and abs(st.position_rad).max() < 0.05
