@@ -178,8 +178,11 @@ def to_plain(msg: Any, max_items: int | None = None) -> Any:
     """Message → dicts, lists and scalars (numpy arrays become lists), for printing and JSON."""
     if hasattr(msg, "__dataclass_fields__"):
         return {k: to_plain(getattr(msg, k), max_items) for k in msg.__dataclass_fields__ if k not in _HIDDEN}
-    if isinstance(msg, np.ndarray):
-        msg = msg.tolist()
+    if isinstance(msg, np.ndarray):  # cut before converting: an image is a million items
+        items = msg.ravel()[: max_items].tolist() if max_items is not None else msg.tolist()
+        if max_items is not None and msg.size > max_items:
+            items.append(f"... ({msg.size} items)")
+        return items
     if isinstance(msg, (list, tuple)):
         items = [to_plain(v, max_items) for v in (msg if max_items is None else msg[:max_items])]
         if max_items is not None and len(msg) > max_items:

@@ -266,7 +266,7 @@ class DeviceNode:
 
     def _answer_info(self, query: zenoh.Query) -> None:
         try:
-            body = json.dumps(self.describe(), default=str, allow_nan=True)
+            body = json.dumps(_json_safe(self.describe()), default=str, allow_nan=False)
             query.reply(bus.info_key(self.rig, self.name), body, encoding=zenoh.Encoding.APPLICATION_JSON)
         except Exception as e:  # never let a query kill the callback thread
             query.reply_err(f"{self.key}: cannot describe: {e}")
@@ -302,3 +302,14 @@ def companions(device: Device[Any]) -> list[Streaming[Any, Any]]:
         if isinstance(value, Streaming) and value is not device and getattr(value, "family", "") in MAPPINGS:
             found.append(value)
     return found
+
+
+def _json_safe(value: Any) -> Any:
+    """NaN and infinities become null: strict JSON, readable by any client (NaN is Python's extension)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value

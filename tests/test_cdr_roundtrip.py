@@ -237,3 +237,25 @@ def test_mapping_values() -> None:
     assert gone.pdc_data == -1 and math.isnan(gone.pdc_pa) and gone.missing == 21
     assert [label for label, _, _ in CASES if label.startswith("pressure.")] == ["pressure.pressure_0",
                                                                                  "pressure.pressure_1"]
+
+
+def test_register_definition_from_schema_text() -> None:
+    """A client without our .msg files learns a type from the ros2msg text a node serves (echo/record do this)."""
+    text = ("labx_msgs/Inner[] items\nstd_msgs/Header header\n" + "=" * 80 + "\nMSG: labx_msgs/Inner\n"
+            "string tag\nfloat64[3] xyz\n" + "=" * 80 + "\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\n"
+            "string frame_id\n")
+    assert not m.known("labx_msgs/msg/Probe")
+    m.register_definition("labx_msgs/msg/Probe", text)
+    assert m.known("labx_msgs/msg/Probe") and m.known("labx_msgs/msg/Inner")
+    inner = m.make("labx_msgs/msg/Inner", tag="a", xyz=m.array([1.0, 2.0, 3.0], "float64"))
+    msg = m.make("labx_msgs/msg/Probe", items=[inner], header=m.header(2.5, "f"))
+    data = m.encode(msg, "labx_msgs/msg/Probe")
+    theirs = generate_dynamic("labx_msgs/msg/Probe", text)["labx_msgs/msg/Probe"](data)
+    assert theirs.items[0].xyz == [1.0, 2.0, 3.0] and theirs.header.stamp.sec == 2
+
+
+def test_decode_rejects_garbage() -> None:
+    with pytest.raises(m.ProtocolError, match="not valid CDR of sensor_msgs/msg/JointState"):
+        m.decode(b"\x00\x01\x00\x00\xff\xff\xff\x7f", "sensor_msgs/msg/JointState")
+    with pytest.raises(m.ProtocolError, match="unknown message type 'nope/msg/X'"):
+        m.decode(b"", "nope/msg/X")
