@@ -100,3 +100,15 @@ def test_corrupted_lines_are_rejected_counted_and_survived(tmp_path: Any) -> Non
                 assert g.request("VER").fields()["model"] == "TG2x7"
             assert rig.slots["gripper"].faults.counts.corrupted - before - hits == 3
             assert g.health.retries >= 1
+
+
+def test_the_usb_link_carries_1000_frames_per_device_second(tmp_path: Any) -> None:
+    """Above the 200 frames/s the protocol must carry: at the firmware's maximum rate over the modelled USB CDC
+    link (1.2 MB/s, 1 ms poll) every frame arrives, 1 ms apart in device time."""
+    with Rig(spring_rig(), seed=4, speed=1.0, device_dir=tmp_path) as rig:
+        with _driver(rig, stream_rate_hz=1000.0) as g:
+            frames = [g.read_frame(timeout_s=5.0) for _ in range(2000)]
+            dt = np.diff([f.device_time_s for f in frames[1:]])
+            assert np.allclose(dt, 0.001, atol=2e-6)
+            assert g.health.drops == 0 and g.health.protocol_errors == 0
+            assert rig.slots["gripper"].endpoint.overrun == 0
