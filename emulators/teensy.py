@@ -39,14 +39,18 @@ PARAMS_FILE = Path(__file__).with_name("teensy_firmware.toml")
 def load_params(overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """The firmware/hardware parameters, with ``{"section.key": value}`` or nested overrides applied."""
     params: dict[str, Any] = tomllib.loads(PARAMS_FILE.read_text())
+    flat: dict[str, Any] = {}
     for k, v in (overrides or {}).items():
-        if isinstance(v, dict) and k in params:
-            params[k].update(v)
-        elif "." in k:
-            sec, _, key = k.partition(".")
-            if sec not in params or key not in params[sec]:
-                raise KeyError(f"unknown teensy firmware parameter {k!r}; see {PARAMS_FILE}")
-            params[sec][key] = v
+        if isinstance(v, dict):
+            flat.update({f"{k}.{kk}": vv for kk, vv in v.items()})
+        else:
+            flat[k] = v
+    for k, v in flat.items():
+        sec, _, key = k.partition(".")
+        if sec not in params or key not in params[sec]:
+            raise ValueError(f"unknown teensy firmware parameter {k!r}; the parameters are those of {PARAMS_FILE.name}"
+                             " as section.key")
+        params[sec][key] = v
     return params
 
 

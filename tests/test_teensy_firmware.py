@@ -308,3 +308,12 @@ def test_home_zeroes_the_encoder_at_the_closed_stop() -> None:
     b.run(3.0)
     assert b.fw.mode == "idle"
     assert b.fw.opening_m() == pytest.approx(b.plant.x, abs=5e-4)
+
+
+def test_parameter_overrides_are_checked() -> None:
+    from touchstack.emulators.teensy import load_params
+
+    assert load_params({"motor.backlash_m": 0.001})["motor"]["backlash_m"] == 0.001
+    assert load_params({"taxels": {"noise_counts": 0.0}})["taxels"]["noise_counts"] == 0.0
+    with pytest.raises(ValueError, match="motor.bogus"):
+        load_params({"motor.bogus": 1})
