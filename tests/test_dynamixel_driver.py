@@ -204,3 +204,28 @@ def test_protocol1_soft_gripper_rig_option() -> None:
             assert b.scan(range(1, 4), retries=2) == {1: 29, 2: 29, 3: 29}
             st = b.read_state()
             assert st.ids == (1, 2, 3) and abs(st.position_rad).max() < 0.05
+
+
+def test_late_replies_of_a_timed_out_read_are_not_taken_for_the_next(rig: Rig, bus: DynamixelBus) -> None:
+    """A late 4-byte answer (to an earlier read that timed out) reaches the host just before the real 1-byte answer:
+    the driver must skip it. The stale packet is put on the emulated wire from the physics thread as each request
+    arrives, ahead of the servo's reply (which waits out its return delay)."""
+    emu: Any = rig.emulator("dxl")
+    stale = c.encode_status(2, 1, 0, c.int_to_bytes(2500, 4))
+    seen = {"packets": emu.counts["packets"], "injected": 0}
+
+    def inject(t: float) -> None:
+        if emu.counts["packets"] != seen["packets"]:
+            seen["packets"] = emu.counts["packets"]
+            emu.ctx.link.write(stale)
+            seen["injected"] += 1
+
+    rig.world.on_post_step(inject)
+    try:
+        before = bus.health.snapshot()["protocol_errors"]
+        for _ in range(5):
+            assert bus.read(1, "id") == 1
+        assert seen["injected"] >= 5
+        assert bus.health.snapshot()["protocol_errors"] - before >= 5
+    finally:
+        rig.world.remove_hook(inject)

@@ -193,8 +193,10 @@ class DynamixelBus(ServoBus[DynamixelOptions]):
             raise DisconnectedError(f"{self.name}: writing to {self.port} failed: {e}") from e
         self._dec.reset()
 
-    def _collect(self, want: Sequence[int], reply_bytes: int, tx_bytes: int) -> dict[int, c.Packet]:
-        """Status packets from the ids in ``want`` (in any order), until all came or the deadline passed."""
+    def _collect(self, want: Sequence[int], reply_bytes: int, tx_bytes: int,
+                 reply_params: int | Mapping[int, int] | None = None) -> dict[int, c.Packet]:
+        """Status packets from the ids in ``want`` (in any order), until all came or the deadline passed. A reply
+        of the wrong length is a late answer to an earlier, timed-out transaction: skipped, not taken."""
         wire_s = (tx_bytes + reply_bytes) * self._byte_s + len(want) * self.options.return_delay_s
         deadline = time.monotonic() + wire_s + self.options.timeout_s
         got: dict[int, c.Packet] = {}
@@ -216,7 +218,10 @@ class DynamixelBus(ServoBus[DynamixelOptions]):
                     self.health.count("protocol_errors")
                     if item.reason == "checksum":
                         bad = item
-                elif item.id in want and item.id not in got:
+                elif item.id in want and item.id not in got and (
+                        reply_params is None or item.error
+                        or len(item.params) == (reply_params if isinstance(reply_params, int)
+                                                else reply_params.get(item.id, len(item.params)))):
                     got[item.id] = item
                 else:
                     self.health.count("protocol_errors")  # an echo, a stray or a duplicate answer
@@ -226,7 +231,7 @@ class DynamixelBus(ServoBus[DynamixelOptions]):
         return got
 
     def transact(self, servo_id: int, inst: int, params: bytes = b"", *, want: Sequence[int] | None = None,
-                 reply_params: int = 0, retries: int | None = None) -> dict[int, c.Packet]:
+                 reply_params: int | Mapping[int, int] = 0, retries: int | None = None) -> dict[int, c.Packet]:
         """Send one instruction, return the status packets of ``want`` (default: ``servo_id`` unless broadcast).
 
         Retries on timeouts, bad checks and the servo's own checksum complaint; raises the servo's command errors."""
@@ -234,7 +239,8 @@ class DynamixelBus(ServoBus[DynamixelOptions]):
             want = [] if servo_id == c.BROADCAST_ID else [servo_id]
         pkt = c.encode_instruction(self.protocol, servo_id, inst, params)
         overhead = 6 if self.protocol == 1 else 11
-        reply_bytes = len(want) * (overhead + reply_params)
+        reply_bytes = sum(overhead + (reply_params if isinstance(reply_params, int) else reply_params.get(i, 0))
+                          for i in want)
         attempts = 1 + (self.options.retries if retries is None else retries)
         last: Exception | None = None
         with self._lock:
@@ -247,7 +253,7 @@ class DynamixelBus(ServoBus[DynamixelOptions]):
                     time.sleep(len(pkt) * self._byte_s)
                     return {}
                 try:
-                    got = self._collect(want, reply_bytes, len(pkt))
+                    got = self._collect(want, reply_bytes, len(pkt), reply_params)
                 except ChecksumError as e:
                     last = e
                     continue
@@ -440,7 +446,7 @@ class DynamixelBus(ServoBus[DynamixelOptions]):
         if len(set(ids)) != len(ids):
             raise ConfigError(f"{self.name}: bulk read takes each servo once (got ids {ids})")
         got = self.transact(c.BROADCAST_ID, c.Inst.BULK_READ, c.bulk_read_params(self.protocol, entries),
-                            want=ids, reply_params=max(e[2] for e in entries))
+                            want=ids, reply_params={e[0]: e[2] for e in entries})
         return {(i, a): self._check_len(got[i], n) for i, a, n in entries}
 
     def bulk_read(self, items: Mapping[int, str]) -> dict[int, int]:
