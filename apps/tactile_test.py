@@ -77,7 +77,10 @@ def run(args: argparse.Namespace) -> int:
                                   allowed="plastic_bottle, soda_can, ball, tomato")
             from touchstack.emulators.rig import Rig
 
-            rig = stack.enter_context(Rig(RIG, seed=args.seed, speed=None,
+            # CAN on python-can's udp_multicast runs at real time: a rig many times faster than real time outruns
+            # the receiving socket (frames would be counted as lost, not delivered)
+            speed = 1.0 if args.link == "can" else None
+            rig = stack.enter_context(Rig(RIG, seed=args.seed, speed=speed,
                                           sets=rig_sets(args.object, args.state, args.link, args.device) + args.sets))
             entry = {k: v for k, v in rig.ports_json()[args.device].items()}
         drv = open_device(entry, name=args.device)
