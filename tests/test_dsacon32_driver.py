@@ -25,10 +25,12 @@ from touchstack.emulators.faults import FaultCommand
 from touchstack.emulators.rig import Rig
 from touchstack.perception.tactile_image import angle_difference_rad, contact_features
 
-# 10× real time; the driver's buffer is scaled with it so it holds the same wall time as 8 frames at 1×: the host
-# threads share one GIL with the rig here, and a hiccup of 30 ms would otherwise cost frames to newest-wins
+# 10× real time (5× for the long streams). The host threads share one GIL with the rig here, on a machine other test
+# runs load too, so the long streams get a buffer that rides out seconds of host stall: what they test is the wire,
+# the decoder and the counters; newest-wins has its own test
 SPEED = 10.0
-STREAM = {"buffer_frames": 80}
+STREAM_SPEED = 5.0
+STREAM = {"buffer_frames": 4000}
 FAST_BOOT = {"boot_s": 0.2, "ready_s": 0.3}
 PRESS = {"matrix": 1, "width_mm": 10.0, "angle_deg": 20.0, "period_s": 2.0, "peak_pa": 80_000.0}
 
@@ -88,7 +90,7 @@ def test_configuration_geometry_and_info(tmp_path: Path) -> None:
 def test_sixty_seconds_push_rle_every_frame_in_order(tmp_path: Path) -> None:
     """Done-when: 60 s of simulated push mode at 30 fps with RLE and a pressing contact: every frame, in order,
     zero CRC errors, texels identical to what the emulator sent."""
-    with dsa_rig(tmp_path, history=True, driver=STREAM) as (rig, dev, emu):
+    with dsa_rig(tmp_path, history=True, driver=STREAM, speed=STREAM_SPEED) as (rig, dev, emu):
         assert emu.fw is not None and emu.fw.history is not None
         frames = read_for(dev, rig, 60.0)
         sent = emu.fw.frames_sent
@@ -112,7 +114,7 @@ def test_sixty_seconds_push_rle_every_frame_in_order(tmp_path: Path) -> None:
 
 def test_corruption_loses_only_corrupted_frames_and_counts_them(tmp_path: Path) -> None:
     """Done-when: the same with injected corruption loses only the corrupted frames and counts them."""
-    with dsa_rig(tmp_path, history=True, driver=STREAM) as (rig, dev, emu):
+    with dsa_rig(tmp_path, history=True, driver=STREAM, speed=STREAM_SPEED) as (rig, dev, emu):
         assert emu.fw is not None and emu.fw.history is not None
         dev.read_frame(timeout_s=5.0)
         rig.faults.corrupt("dsa", probability=0.002, count=25)

@@ -69,8 +69,17 @@ def press_and_read(tmp_path: Path, angle_deg: float) -> tuple[Any, Any, np.ndarr
             "devices": {"dsa": {"emulator": "dsacon32", "layout": "three-finger", "boot_s": 0.2, "ready_s": 0.3}}}
     with Rig(spec, seed=2, speed=5.0, device_dir=tmp_path / "dev") as rig:
         presser = EdgePresser(rig, "finger1", angle_rad=math.radians(angle_deg))
-        with rig._lock:  # add the hook between two physics steps
+        ideal_at: dict[int, tuple[np.ndarray, float]] = {}
+        pad = rig.scene.gripper.pads["finger1"]
+
+        def record(t_s: float) -> None:  # the scene's own pressures at every ms, to match the frames' timestamps
+            if t_s >= 1.4:
+                ideal_at[round(t_s * 1000)] = (np.asarray(pad.taxel_pressures_pa()).reshape(8, 5),
+                                               pad.normal_force_n())
+
+        with rig._lock:  # add the hooks between two physics steps
             rig.world.on_pre_step(presser)
+            rig.world.on_post_step(record)
         pj = rig.ports_json()["dsa"]
         dev = open_device({"type": "dsacon32", "port": pj["port"], "calibration": pj["calibration"]}, name="dsa")
         assert isinstance(dev, Dsacon32)
@@ -78,10 +87,8 @@ def press_and_read(tmp_path: Path, angle_deg: float) -> tuple[Any, Any, np.ndarr
             frame = dev.read_frame(timeout_s=5.0)
             while frame.device_time_s < 1.5:  # let the bar settle
                 frame = dev.read_frame(timeout_s=5.0)
-            with rig._lock:
-                pad = rig.scene.gripper.pads["finger1"]
-                ideal = np.asarray(pad.taxel_pressures_pa()).reshape(8, 5)
-                total_n = pad.normal_force_n()
+            # the device clock started with the rig (power-on at t = 0): its ms are sim ms
+            ideal, total_n = ideal_at[frame.timestamp_ms]
     return contact_features(frame.values[0], (PITCH_M, PITCH_M)), contact_features(ideal, (PITCH_M, PITCH_M)), \
         frame.values[0], total_n
 
