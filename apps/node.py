@@ -180,7 +180,10 @@ class DeviceNode:
         self.last_device_time_s = frame.device_time_s
         for stream, typename, msg in (mapping or self.mapping).convert(frame, self._ctx):
             pub = self._publishers[stream]
-            pub.put(messages.encode(msg, typename), frame.device_time_s)
+            # the attachment's device time is the message's own stamp (pressure channels sample at their own times)
+            header = getattr(msg, "header", None)
+            t = messages.time_s(header.stamp) if header is not None else frame.device_time_s
+            pub.put(messages.encode(msg, typename), t)
             self.counters["published"] += 1
 
     def _reconnect(self, delay_s: float, generation: int) -> bool:
