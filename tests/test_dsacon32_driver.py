@@ -328,3 +328,21 @@ def test_bad_input_in_the_stream_is_counted_and_skipped() -> None:
     assert dev.rejected["frame_format"] == 1 and dev.rejected["unknown_id"] == 1 and dev.rejected["crc"] >= 1
     assert dev.health.snapshot()["drops"] == 3  # 100, 133, 167 are missing from the device's 33 ms sequence
     assert got[1].seq - got[0].seq == 4
+
+
+def test_unplug_raises_disconnected_and_a_new_driver_streams_after_replug(tmp_path: Path) -> None:
+    """The node layer reconnects by reopening the driver; the driver's part is to say so, not to hang."""
+    from touchstack.drivers.errors import DisconnectedError, DeviceTimeout
+
+    with dsa_rig(tmp_path) as (rig, dev, emu):
+        dev.read_frame(timeout_s=5.0)
+        rig.faults.unplug("dsa")
+        with pytest.raises((DisconnectedError, DeviceTimeout)):
+            for _ in range(10_000):
+                dev.read_frame(timeout_s=2.0)
+        dev.close()
+        rig.faults.replug("dsa")  # power-up again: the burst, then the controller answers
+        dev2 = open_device({**rig.ports_json()["dsa"]}, name="dsa2")
+        with dev2:
+            f = dev2.read_frame(timeout_s=5.0)
+            assert f.device_time_s >= 0.3 and dev2.health.snapshot()["protocol_errors"] == 0

@@ -207,6 +207,9 @@ class Dsacon32(TactileArray[Dsacon32Options]):
             raise
 
     def _do_stop(self) -> None:
+        if self._fatal is not None:  # the port is gone: nothing to tell the controller
+            self._streaming = False
+            return
         self._stop_acquisition()
 
     def _do_close(self) -> None:
