@@ -80,3 +80,13 @@ def test_serve_reports_config_error_and_exits_2(tmp_path: Path) -> None:
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert f"touchstack serve: error: {p}: devices.g.type: unknown device type (got 'nope'); allowed: " in r.stderr
+
+
+def test_serve_names_the_device_that_cannot_start(tmp_path: Path) -> None:
+    missing = tmp_path / "no-such-tty"
+    p = write(tmp_path, f'[devices.g]\ntype = "teensy-gripper"\nport = "{missing}"\n')
+    r = subprocess.run([sys.executable, "-m", "touchstack.apps.cli", "serve", str(p), "--no-multicast"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert f"cannot start devices.g (teensy-gripper on {missing})" in r.stderr
+    assert f"cannot open serial port {missing}" in r.stderr

@@ -29,7 +29,7 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from touchstack.apps.bus import open_session
     from touchstack.apps.node import DeviceNode
-    from touchstack.drivers import ConfigError, load_config, open_device
+    from touchstack.drivers import ConfigError, TouchstackError, load_config, open_device
 
     cfg = load_config(args.config)
     bus_cfg = bus_config_from_args(args, cfg.bus, cfg.source)
@@ -51,7 +51,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         for name, drv in drivers:
             node = DeviceNode(session, rig, name, drv, health_period_s=args.health_period)
-            node.start()
+            try:
+                node.start()
+            except TouchstackError:
+                print(f"touchstack serve: cannot start devices.{name} ({drv.type_name} on {drv.port}); "
+                      f"stopping the {len(nodes)} node(s) already up", file=sys.stderr, flush=True)
+                raise
             nodes.append(node)
             desc = node.describe()
             print(f"{node.key}: {drv.type_name} on {drv.port}", flush=True)
