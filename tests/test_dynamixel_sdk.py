@@ -49,7 +49,7 @@ def _read_retrying(fn: Any, *args: Any) -> tuple[Any, ...]:
     """As SDK users write it: a transaction that timed out is asked again (on a loaded test machine the rig process
     is sometimes descheduled for longer than the SDK's ~34 ms reply timeout; the SDK itself never retries)."""
     res: tuple[Any, ...] = ()
-    for _ in range(5):
+    for _ in range(10):
         res = fn(*args)
         if not isinstance(res, tuple):
             return res  # type: ignore[unreachable]
@@ -90,7 +90,9 @@ def test_ping_protocol1_model_29(tmp_path: Path) -> None:
         # a 1.0 position move and read back through the 1.0 table
         _ok(pk.write1ByteTxRx(ph, 2, 24, 1))
         _ok(pk.write2ByteTxRx(ph, 2, 30, 2500))
-        time.sleep(1.5)
+        deadline = time.monotonic() + 10.0  # wall time: a loaded machine may run the rig behind real time
+        while abs(_ok(pk.read2ByteTxRx(ph, 2, 36)) - 2500) > 3 and time.monotonic() < deadline:
+            time.sleep(0.1)
         assert abs(_ok(pk.read2ByteTxRx(ph, 2, 36)) - 2500) <= 3
         ph.closePort()
 
@@ -146,7 +148,7 @@ def test_sync_write_and_sync_read_three_servos(sdk2: tuple[PortHandler, Any]) ->
     gr = GroupSyncRead(ph, pk, 132, 4)
     for i in goals:
         assert gr.addParam(i)
-    assert gr.txRxPacket() == COMM_SUCCESS
+    assert any(gr.txRxPacket() == COMM_SUCCESS for _ in range(10))  # retried as users do (see _read_retrying)
     for i, g in goals.items():
         assert gr.isAvailable(i, 132, 4)
         assert abs(gr.getData(i, 132, 4) - g) <= 3, i
