@@ -344,6 +344,8 @@ class TcpEndpoint(_Listener):
         def push() -> None:
             if self.conns:
                 self._send_to(next(iter(self.conns)), data)
+            else:
+                self.overrun += len(data)  # no host connected: lost, as on a serial line nobody listens to
         self.loop.call(push)
 
 

@@ -87,9 +87,14 @@ class DeviceSlot:
     _replies: deque[tuple[float, int, bytes]] = field(default_factory=deque)  # (release, conn, reply bytes)
     _can_seq: int = 0
 
+    _event_s: float | None = None  # set while an emulator handles host input: the time that input arrived
+
     @property
     def now_s(self) -> float:
-        return self.rig.world.time_s
+        """What the emulator's writes are scheduled from: the arrival time of the input it is answering (inside
+        on_bytes/on_can), else the step boundary. So a reply that fits in the rest of the step leaves at this
+        boundary, and a transaction takes its wire time, not whole steps."""
+        return self._event_s if self._event_s is not None else self.rig.world.time_s
 
     # -- emulator → host ------------------------------------------------------------------------------------
     def device_wrote(self, data: bytes) -> None:
@@ -125,11 +130,16 @@ class DeviceSlot:
                     continue
                 data = f.filter_bytes(data, "to_device")
                 self.stream_wire.host_sent(data, t, f.extra_delay_s("to_device", t))
-            due = self.stream_wire.due_to_device(t)
+            due, arrived_s = self.stream_wire.due_to_device_at(t)
             if due and not f.silent:
                 if self.trace is not None:
-                    self.trace.append(TraceEvent(t, "to_device", due))
-                self.emulator.on_bytes(due, t)
+                    self.trace.append(TraceEvent(arrived_s, "to_device", due))
+                self._event_s = arrived_s
+                try:
+                    self.emulator.on_bytes(due, arrived_s)
+                finally:
+                    self._event_s = None
+            self._release_stream(t)
         elif self.can_wire is not None:
             while inbound:
                 aid, data, ext = inbound.popleft()
@@ -145,10 +155,16 @@ class DeviceSlot:
             if self._can_in:
                 self._can_in.sort()
                 while self._can_in and self._can_in[0][0] <= t + 1e-12:
-                    _, _, aid, data, ext = self._can_in.pop(0)
+                    arrived_s, _, aid, data, ext = self._can_in.pop(0)
+                    arrived_s = min(arrived_s, t)
                     if self.trace is not None:
-                        self.trace.append(TraceEvent(t, "to_device", aid.to_bytes(4, "big") + data))
-                    self.emulator.on_can(aid, data, t)
+                        self.trace.append(TraceEvent(arrived_s, "to_device", aid.to_bytes(4, "big") + data))
+                    self._event_s = arrived_s
+                    try:
+                        self.emulator.on_can(aid, data, arrived_s)
+                    finally:
+                        self._event_s = None
+            self._release_can(t)
         else:
             while inbound:
                 conn, req = inbound.popleft()
@@ -160,23 +176,31 @@ class DeviceSlot:
         if not f.silent:
             self.emulator.step(t)
         if self.stream_wire is not None:
-            out = self.stream_wire.due_to_host(t)
-            if out:
-                out = f.filter_bytes(out, "to_host")
-                if out:
-                    if self.trace is not None:
-                        self.trace.append(TraceEvent(t, "to_host", out))
-                    self.endpoint.send(out)
+            self._release_stream(t)
         elif self.can_wire is not None:
-            for aid, data, ext in self.can_wire.due_to_host(t):
-                kept = f.filter_frame(data, "to_host")
-                if kept is None:
-                    continue
-                if self.trace is not None:
-                    self.trace.append(TraceEvent(t, "to_host", aid.to_bytes(4, "big") + kept))
-                self.endpoint.send((aid, kept, ext))
+            self._release_can(t)
         else:
             self._release_replies(t)
+
+    def _release_stream(self, t: float) -> None:
+        assert self.stream_wire is not None
+        out = self.stream_wire.due_to_host(t)
+        if out:
+            out = self.faults.filter_bytes(out, "to_host")
+            if out:
+                if self.trace is not None:
+                    self.trace.append(TraceEvent(t, "to_host", out))
+                self.endpoint.send(out)
+
+    def _release_can(self, t: float) -> None:
+        assert self.can_wire is not None
+        for aid, data, ext in self.can_wire.due_to_host(t):
+            kept = self.faults.filter_frame(data, "to_host")
+            if kept is None:
+                continue
+            if self.trace is not None:
+                self.trace.append(TraceEvent(t, "to_host", aid.to_bytes(4, "big") + kept))
+            self.endpoint.send((aid, kept, ext))
 
     # -- transactions ---------------------------------------------------------------------------------------
     def _transaction(self, conn: int, req: tc.Request, t: float) -> None:

@@ -62,8 +62,10 @@ class StreamWire:
         self._host_line_free_s = start + len(data) * self.byte_s
         self._to_host.append(_Burst(start + self.ch.usb_latency_s + extra_delay_s, data))
 
-    def _due(self, q: deque[_Burst], now_s: float) -> bytes:
+    def _due(self, q: deque[_Burst], now_s: float) -> tuple[bytes, float]:
+        """Bytes fully arrived by ``now_s`` and the arrival time of the last of them."""
         out = bytearray()
+        last_s = now_s
         while q:
             b = q[0]
             n = math.floor((now_s - b.start_s) / self.byte_s + _EPS_S) if now_s >= b.start_s else 0
@@ -71,18 +73,23 @@ class StreamWire:
             if n > b.sent:
                 out += b.data[b.sent:n]
                 b.sent = n
+                last_s = b.start_s + n * self.byte_s
             if b.sent < len(b.data):
                 break
             q.popleft()
-        return bytes(out)
+        return bytes(out), min(last_s, now_s)
 
     def due_to_device(self, now_s: float) -> bytes:
         """Bytes whose last bit has reached the device by ``now_s``."""
-        return self._due(self._to_device, now_s) if self._to_device else b""
+        return self._due(self._to_device, now_s)[0] if self._to_device else b""
+
+    def due_to_device_at(self, now_s: float) -> tuple[bytes, float]:
+        """As :meth:`due_to_device`, with the time the last of them arrived (≤ ``now_s``)."""
+        return self._due(self._to_device, now_s) if self._to_device else (b"", now_s)
 
     def due_to_host(self, now_s: float) -> bytes:
         """Bytes whose last bit (plus USB latency) has reached the host by ``now_s``."""
-        return self._due(self._to_host, now_s) if self._to_host else b""
+        return self._due(self._to_host, now_s)[0] if self._to_host else b""
 
     @property
     def idle(self) -> bool:

@@ -3,6 +3,7 @@ half-duplex links turn around, USB adapters add latency. Rigs run in manual mode
 
 from __future__ import annotations
 
+import pytest
 import serial
 from rig_emulators import rig_dict, wait_inbound
 
@@ -101,3 +102,22 @@ def test_host_paced_fast_mode_never_runs_past_max_lead(tmp_path):
                 assert s.read(4) == b"ping"
                 time.sleep(0.05)
                 assert before < r.time_s <= before + 0.05 + 2e-3
+
+
+def test_a_short_exchange_takes_its_wire_time_not_whole_steps(tmp_path):
+    # 10 bytes each way at 1 Mbaud is 0.2 ms: the echo must leave at the first step boundary after that, not
+    # a step per hop (physics runs at 1 kHz)
+    rig = rig_dict(dev={"emulator": "test-echo", "baud": 1_000_000})
+    with Rig(rig, manual=True, trace=True, device_dir=tmp_path) as r:
+        with serial.Serial(r.port("dev"), 1_000_000, timeout=3) as s:
+            r.advance(0.01)
+            s.write(b"0123456789")
+            wait_inbound(r, "dev")
+            t0 = r.time_s
+            r.advance(0.005)
+            assert s.read(10) == b"0123456789"
+        (t_rx, data), = r.emulator("dev").received
+        out = [e for e in r.trace("dev") if e.direction == "to_host"]
+    assert data == b"0123456789"
+    assert t_rx == pytest.approx(t0 + 10 * 10 / 1e6)  # on_bytes gets the time the last byte arrived
+    assert t0 + 20 * 10 / 1e6 <= out[0].t_s <= t0 + 0.001 + 1e-9
