@@ -61,12 +61,16 @@ def _require(typename: str) -> Any:
                             f"not shipped in touchstack/apps/msg; register its .msg definition first") from None
 
 
+@functools.cache
+def _class_and_fields(typename: str) -> tuple[Any, tuple[Any, ...]]:
+    return _require(typename), tuple(typestore().fielddefs[typename][1])
+
+
 def make(typename: str, **fields: Any) -> Any:
     """Build a message; fields left out get their zero value (nested messages included)."""
-    cls = _require(typename)
-    store = typestore()
+    cls, fdefs = _class_and_fields(typename)
     kwargs: dict[str, Any] = {}
-    for fname, fdesc in store.fielddefs[typename][1]:
+    for fname, fdesc in fdefs:
         kwargs[fname] = fields.pop(fname) if fname in fields else _zero(fdesc)
     if fields:
         raise TypeError(f"{typename} has no field(s) {sorted(fields)}")
@@ -142,6 +146,7 @@ def register_definition(typename: str, text: str) -> None:
     if new:
         store.register(new)
     message_definition.cache_clear()
+    _class_and_fields.cache_clear()
 
 
 def type_hash(typename: str) -> str:
