@@ -155,14 +155,14 @@ def test_dropped_bytes_truncate_frames_which_are_skipped(tmp_path: Path) -> None
 
 def test_newest_wins_when_the_host_falls_behind(tmp_path: Path) -> None:
     with dsa_rig(tmp_path, driver={"buffer_frames": 2}) as (rig, dev, emu):
-        dev.read_frame(timeout_s=5.0)
+        f0 = dev.read_frame(timeout_s=5.0)
         t0 = rig.time_s
-        while rig.time_s < t0 + 1.0:  # the host is busy for a simulated second
+        while rig.time_s < t0 + 2.0:  # the host is busy for two simulated seconds (60 frames)
             time.sleep(0.01)
         f1 = dev.read_frame(timeout_s=5.0)
         f2 = dev.read_frame(timeout_s=5.0)
-        assert f2.seq == f1.seq + 1 and f1.device_time_s >= t0 + 0.9
-        assert dev.health.snapshot()["drops"] >= 25
+        assert f1.seq - f0.seq >= 20 and f2.seq == f1.seq + 1  # the skipped frames show as a jump in seq
+        assert dev.health.snapshot()["drops"] == f1.seq - f0.seq - 1  # and every one of them is counted
         latest = dev.read_latest(timeout_s=5.0)
         assert latest.seq > f2.seq
 

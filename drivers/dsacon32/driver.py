@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ..base import DeviceInfo
+from ..base import DeviceInfo, State
 from ..errors import (ConfigError, DeviceReportedError, DeviceTimeout, DisconnectedError, LifecycleError,
                       ProtocolError)
 from ..frames import FloatArray, IntArray, PadGeometry, TactileFrame, TactileGeometry
@@ -162,6 +162,9 @@ class Dsacon32(TactileArray[Dsacon32Options]):
             self._calibration = Calibration.load(o.calibration)
         self._ser = open_serial(self.port, o.baudrate, timeout_s=0.02)
         self._closing.clear()
+        self._fatal = None
+        self._decoder.clear()
+        self._burst_tail = b""
         self._reader = threading.Thread(target=self._read_loop, name=f"{self.name}-reader", daemon=True)
         self._reader.start()
 
@@ -199,6 +202,8 @@ class Dsacon32(TactileArray[Dsacon32Options]):
         flags = c.ACQ_ON | (c.ACQ_RLE if self.options.rle else 0)
         self._last_ts_ms = None
         self._gaps_ms.clear()
+        with self._frame_cv:
+            self._frames.clear()  # nothing from an earlier run
         self._streaming = True
         try:
             self._request(c.configure_data_acquisition(flags, self.options.framerate_hz))
@@ -267,7 +272,7 @@ class Dsacon32(TactileArray[Dsacon32Options]):
 
     def single_frame(self, timeout_s: float = 2.0) -> DsaconFrame:
         """One frame on request, outside push mode (configured, not started)."""
-        if self.state.value != "configured":
+        if self.state is not State.CONFIGURED:
             raise LifecycleError(f"{self.name}: single frames are taken when configured and not streaming "
                                  f"(state {self.state.value}); stop() first")
         assert self.traits is not None
