@@ -90,6 +90,8 @@ class _Layout:
 
 @register_device
 class BioTac(MultimodalFingertip[BioTacOptions]):
+    """SynTouch BioTac fingertips (up to three) on one SPI adapter: Total Phase Cheetah, Linux spidev, or a rig."""
+
     type_name: ClassVar[str] = "biotac"
     Options: ClassVar[type[Any]] = BioTacOptions
     port_help: ClassVar[str] = "cheetah:N, spidev:BUS[.DEV,...], or spi+tcp://HOST:PORT (emulated rig)"
