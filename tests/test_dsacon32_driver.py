@@ -162,9 +162,13 @@ def test_newest_wins_when_the_host_falls_behind(tmp_path: Path) -> None:
         f1 = dev.read_frame(timeout_s=5.0)
         f2 = dev.read_frame(timeout_s=5.0)
         assert f1.seq - f0.seq >= 20 and f2.seq == f1.seq + 1  # the skipped frames show as a jump in seq
-        assert dev.health.snapshot()["drops"] == f1.seq - f0.seq - 1  # and every one of them is counted
         latest = dev.read_latest(timeout_s=5.0)
         assert latest.seq > f2.seq
+        dev.stop()
+        rest = list(dev._frames)  # what is still buffered once the stream has stopped
+        received = (rest[-1].seq if rest else latest.seq) + 1  # seq counts every frame the device sent
+        delivered = 4 + len(rest)
+        assert dev.health.snapshot()["drops"] == received - delivered  # every frame not delivered is counted
 
 
 def test_edge_pressed_across_a_matrix_area_and_orientation(tmp_path: Path) -> None:
