@@ -149,3 +149,16 @@ def test_sensor_going_silent_mid_run_is_reported_once(monkeypatch: pytest.Monkey
     assert len(stopped) == 1 and "BioTac 1" in stopped[0].getMessage()
     assert dev.stats.silent_words >= 44 * 90
     dev.close()
+
+
+def test_three_sensors_on_one_adapter(monkeypatch: pytest.MonkeyPatch) -> None:
+    """All three chip selects fitted (physics source without a scene: the sensors rest untouched)."""
+    dev, _ = open_driver(monkeypatch, BioTacOptions(frames_per_batch=2), source="physics", sensors=3,
+                         serials=["BT01", "BT02", "BT03"])
+    assert dev.sensors == (0, 1, 2)
+    frames = [dev.read_frames() for _ in range(20)]
+    assert all(len(f) == 3 and [x.sensor for x in f] == [0, 1, 2] for f in frames)
+    last = frames[-1]
+    assert [abs(f.raw_pdc - r) < 5 for f, r in zip(last, (860, 800, 855))] == [True] * 3
+    assert dev.stats.missing_samples == 0
+    dev.close()
