@@ -65,7 +65,8 @@ class DeviceNode:
         self.last_error = ""
         self.last_device_time_s = float("nan")
         self._stop = threading.Event()
-        self._commands: queue.Queue[tuple[str, Any, Any] | None] = queue.Queue()
+        self._commands: queue.Queue[tuple[str, Any] | None] = queue.Queue()
+        self._count_lock = threading.Lock()
         self._threads: list[threading.Thread] = []
         self._entities: list[Any] = []
         self._publishers: dict[str, bus.StreamPublisher] = {}
@@ -78,11 +79,20 @@ class DeviceNode:
         self._generation = 0
         self._ctx = Context(device=name)
         self._description: dict[str, Any] = {}
+        self._last_health: dict[str, int] = {}
 
     # -- lifecycle -------------------------------------------------------------------------------------------------
     def start(self) -> None:
-        """Open, configure and start the driver, then declare everything on the bus and start serving."""
+        """Open, configure and start the driver, then declare everything on the bus and start serving. On failure
+        nothing stays declared and the driver is closed."""
         self._bring_up()
+        try:
+            self._declare_and_run()
+        except BaseException:
+            self.stop()
+            raise
+
+    def _declare_and_run(self) -> None:
         for spec in self.stream_specs():
             if spec.name in self._publishers or spec.name in ("health", "info", "cmd"):
                 raise TypeError(f"{self.device.type_name}: stream name {spec.name!r} used twice or reserved")
@@ -91,8 +101,8 @@ class DeviceNode:
         self._health = bus.StreamPublisher(self.session, bus.stream_key(self.rig, self.name, "health"), DIAGNOSTICS)
         cmd_keys = f"{self.key}/cmd/*"
         self._entities += [
-            self.session.declare_subscriber(cmd_keys, lambda s: self._commands.put(("put", s, None))),
-            self.session.declare_queryable(cmd_keys, lambda q: self._commands.put(("query", q, None))),
+            self.session.declare_subscriber(cmd_keys, lambda s: self._commands.put(("put", s))),
+            self.session.declare_queryable(cmd_keys, lambda q: self._commands.put(("query", q))),
             self.session.declare_queryable(bus.info_key(self.rig, self.name), self._answer_info),
             self.session.liveliness().declare_token(self.key),
         ]
@@ -166,13 +176,13 @@ class DeviceNode:
                 self._stop.wait(self.reconnect_delay_s)
                 continue
             except TouchstackError as e:  # protocol/CRC/device errors: counted by the driver, reading goes on
-                self.counters["read_errors"] += 1
+                self._count("read_errors")
                 self._note(f"{type(e).__name__}: {e}")
                 continue
             try:
                 self.publish_frame(frame, mapping)
             except Exception as e:  # a conversion bug must not stop the stream; it is counted and reported
-                self.counters["node_errors"] += 1
+                self._count("node_errors")
                 self._note(f"cannot publish frame: {type(e).__name__}: {e}")
                 log.exception("%s: cannot publish frame", self.name)
 
@@ -184,7 +194,7 @@ class DeviceNode:
             header = getattr(msg, "header", None)
             t = messages.time_s(header.stamp) if header is not None else frame.device_time_s
             pub.put(messages.encode(msg, typename), t)
-            self.counters["published"] += 1
+            self._count("published")
 
     def _reconnect(self, delay_s: float, generation: int) -> bool:
         """Close and reopen the device, once per disconnect however many read loops saw it."""
@@ -199,8 +209,12 @@ class DeviceNode:
                 self._note(f"reconnect failed: {e}")
                 return False
             self._generation += 1
-            self.counters["reconnects"] += 1
+            self._count("reconnects")
             return True
+
+    def _count(self, name: str) -> None:
+        with self._count_lock:
+            self.counters[name] += 1
 
     def _note(self, text: str) -> None:
         self.last_error = text
@@ -212,13 +226,13 @@ class DeviceNode:
             item = self._commands.get()
             if item is None or self._stop.is_set():
                 return
-            kind, obj, _ = item
+            kind, obj = item
             name = str(obj.key_expr).rsplit("/", 1)[-1]
             try:
                 reply = self.execute(name, obj.payload.to_bytes() if obj.payload is not None else b"",
                                      bus.typename_of(obj.encoding))
             except Exception as e:  # every failure goes back to the caller, none stops the node
-                self.counters["command_errors"] += 1
+                self._count("command_errors")
                 text = f"{self.key}/cmd/{name}: {type(e).__name__}: {e}"
                 self._note(text)
                 if kind == "query":
@@ -241,7 +255,7 @@ class DeviceNode:
             raise TypeError(f"payload type {typename} does not match {spec.typename}")
         msg = messages.decode(payload or messages.encode(messages.make(spec.typename), spec.typename), spec.typename)
         self.device.require_running(f"execute {name}")
-        self.counters["commands"] += 1
+        self._count("commands")
         return spec.run(target, msg)
 
     # -- info and health -------------------------------------------------------------------------------------------
@@ -250,7 +264,7 @@ class DeviceNode:
         streams = [{"name": s.name, "key": bus.stream_key(self.rig, self.name, s.name), "type": s.typename,
                     "doc": s.doc} for s in self.stream_specs()]
         streams.append({"name": "health", "key": bus.stream_key(self.rig, self.name, "health"), "type": DIAGNOSTICS,
-                        "doc": "driver and node counters, 1 Hz"})
+                        "doc": f"driver and node counters, every {self.health_period_s:g} s"})
         commands = [{"name": c.name, "key": bus.cmd_key(self.rig, self.name, c.name), "type": c.typename,
                      "doc": c.doc} for c, _ in self._command_specs.values()]
         types = sorted({s["type"] for s in streams} | {c["type"] for c in commands})
@@ -275,13 +289,21 @@ class DeviceNode:
             query.reply_err(f"{self.key}: cannot describe: {e}")
 
     def health(self) -> dict[str, int]:
-        return {**self.device.health.snapshot(), **self.counters}
+        with self._count_lock:
+            return {**self.device.health.snapshot(), **self.counters}
+
+    #: counters whose growth since the previous health message makes it a warning
+    WARN_ON = ("drops", "protocol_errors", "timeouts", "device_errors", "read_errors", "node_errors",
+               "command_errors", "reconnects")
 
     def health_message(self) -> Any:
+        """OK while running with no new errors since the previous health message, WARN when some counter in
+        :attr:`WARN_ON` grew, ERROR when the driver is not running (e.g. during a reconnect)."""
         h = self.health()
+        before, self._last_health = self._last_health, h
         running = self.device.state is State.RUNNING
-        level = OK if running and not (h["drops"] or h["protocol_errors"] or h["node_errors"]) else \
-            (WARN if running else ERROR)
+        grew = any(h[k] > before.get(k, 0) for k in self.WARN_ON if k in h)
+        level = ERROR if not running else (WARN if grew else OK)
         status = messages.make(
             "diagnostic_msgs/msg/DiagnosticStatus", level=level, name=self.key, hardware_id=self.device.port,
             message=self.last_error or self.device.state.value,
