@@ -47,15 +47,23 @@ def _ok(res: tuple[Any, ...]) -> Any:
 
 def _read_retrying(fn: Any, *args: Any) -> tuple[Any, ...]:
     """As SDK users write it: a transaction that timed out is asked again (on a loaded test machine the rig process
-    is sometimes descheduled for longer than the SDK's ~34 ms reply timeout; the SDK itself never retries)."""
+    is sometimes descheduled for longer than the SDK's ~34 ms reply timeout; the SDK itself never retries). The SDK
+    has no way to tell a late answer from a new one, so before asking again the late answer is let in and dropped."""
     res: tuple[Any, ...] = ()
+    retried = False
     for _ in range(10):
         res = fn(*args)
         if not isinstance(res, tuple):
             return res  # type: ignore[unreachable]
         comm = res[0] if len(res) == 2 else res[1]
         if comm != COMM_RX_TIMEOUT:
-            return res
+            break
+        retried = True
+        time.sleep(0.2)
+        args[0].clearPort()
+    if retried:  # the retried request may have been answered twice
+        time.sleep(0.2)
+        args[0].clearPort()
     return res
 
 
@@ -103,11 +111,14 @@ def test_torque_on_and_goal_follow_the_profile(sdk2: tuple[PortHandler, Any]) ->
     _ok(pk.write4ByteTxRx(ph, sid, 112, v_units))
     _ok(pk.write4ByteTxRx(ph, sid, 108, a_units))
     _ok(pk.write1ByteTxRx(ph, sid, 64, 1))
-    start = _ok(pk.read4ByteTxRx(ph, sid, 132))
+    samples = []  # (device time s unwrapped, position)
+    last_tick, base = None, 0
+    block0 = _ok(pk.readTxRx(ph, sid, 120, 16))
+    start = int.from_bytes(bytes(block0[12:16]), "little", signed=True)
     goal = start + 1000
     _ok(pk.write4ByteTxRx(ph, sid, 116, goal))
-    samples = []  # (device time ms unwrapped, position)
-    last_tick, base = None, 0
+    last_tick = block0[0] | (block0[1] << 8)
+    samples.append((last_tick / 1000.0, start))  # just before the goal: the move starts after this
     while True:
         block = _ok(pk.readTxRx(ph, sid, 120, 16))  # Realtime Tick (120) .. Present Position (132): one snapshot
         tick = block[0] | (block[1] << 8)
@@ -122,8 +133,9 @@ def test_torque_on_and_goal_follow_the_profile(sdk2: tuple[PortHandler, Any]) ->
     v_pulse_s = v_units * 0.229 / 60 * 4096
     a_pulse_s2 = a_units * 214.577 / 3600 * 4096
     t_expected = 1000 / v_pulse_s + v_pulse_s / a_pulse_s2  # trapezoid: cruise plus one ramp's worth
-    t_taken = samples[-1][0] - samples[0][0]
-    assert t_expected * 0.85 < t_taken < t_expected * 1.25, (t_taken, t_expected)
+    # the goal was reached between the last two samples (which may be sparse when a read had to be retried)
+    t_before, t_at = samples[-2][0] - samples[0][0], samples[-1][0] - samples[0][0]
+    assert t_at > t_expected * 0.85 and t_before < t_expected * 1.2, (t_before, t_at, t_expected)
     # mid-move the position advances at the profile velocity
     mid = [(t, x) for t, x in samples if start + 300 < x < start + 700]
     assert len(mid) >= 2
