@@ -131,9 +131,24 @@ class _Writer:
         return 0
 
 
+def _write_some(fd: int, data: bytes | bytearray) -> int:
+    """A non-blocking write: how much went (0 when the OS buffer is full or the other side hung up)."""
+    try:
+        return os.write(fd, data)
+    except BlockingIOError:
+        return 0
+    except OSError as e:
+        if e.errno != errno.EIO:
+            raise
+        return 0
+
+
 class PtyEndpoint(Endpoint):
     """A pseudo-terminal in raw mode with a stable symlink. The rig keeps its own slave fd open, so a host can close
-    and reopen the symlink any number of times; closing the master (unplug) hangs the host's fd up."""
+    and reopen the symlink any number of times; closing the master (unplug) hangs the host's fd up.
+
+    The physics thread writes straight to the master (non-blocking: no thread hand-off per step); only a backlog,
+    when the host does not read fast enough, is left to the I/O thread, which flushes it when the pty is writable."""
 
     def __init__(self, loop: IoLoop, link_path: Path) -> None:
         super().__init__(loop)
@@ -142,6 +157,8 @@ class PtyEndpoint(Endpoint):
         self.slave = -1
         self.slave_name = ""
         self._w = _Writer(PTY_OUT_CAP)
+        self._lock = threading.Lock()  # master fd and backlog: physics thread (send) vs I/O thread
+        self._watching = False  # a flush is scheduled or EVENT_WRITE is registered
 
     @property
     def port(self) -> str:
@@ -151,19 +168,22 @@ class PtyEndpoint(Endpoint):
         self.loop.call(self._open).result(timeout=5)
 
     def _open(self) -> None:
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        os.set_blocking(self.master, False)
-        self.slave_name = os.ttyname(self.slave)
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        os.set_blocking(master, False)
+        name = os.ttyname(slave)
         if self.link_path.is_symlink():
             self.link_path.unlink()  # a stale link from a rig that died
         elif self.link_path.exists():
-            os.close(self.master)
-            os.close(self.slave)
+            os.close(master)
+            os.close(slave)
             raise FileExistsError(f"{self.link_path} exists and is not a symlink; choose another --device-dir")
-        os.symlink(self.slave_name, self.link_path)
-        self._w.buf.clear()
-        self.loop.sel.register(self.master, selectors.EVENT_READ, self._ready)
+        os.symlink(name, self.link_path)
+        with self._lock:
+            self.master, self.slave, self.slave_name = master, slave, name
+            self._w.buf.clear()
+            self._watching = False
+        self.loop.sel.register(master, selectors.EVENT_READ, self._ready)
 
     def _ready(self, mask: int) -> None:
         if mask & selectors.EVENT_READ:
@@ -172,7 +192,7 @@ class PtyEndpoint(Endpoint):
             except BlockingIOError:
                 data = b""
             except OSError as e:
-                if e.errno != errno.EIO:
+                if e.errno not in (errno.EIO, errno.EBADF):
                     raise
                 data = b""
             if data:
@@ -181,38 +201,44 @@ class PtyEndpoint(Endpoint):
             self._flush()
 
     def _flush(self) -> None:
-        if self.master < 0:
-            return
-        while self._w.buf:
-            try:
-                n = os.write(self.master, self._w.buf)
-            except BlockingIOError:
-                break
-            except OSError as e:
-                if e.errno != errno.EIO:
-                    raise
-                break
-            del self._w.buf[:n]
-        events = selectors.EVENT_READ | (selectors.EVENT_WRITE if self._w.buf else 0)
-        self.loop.sel.modify(self.master, events, self._ready)
-
-    def send(self, data: bytes) -> None:
-        def push() -> None:
+        """I/O thread: push the backlog; watch for writability while some is left."""
+        with self._lock:
             if self.master < 0:
                 return
+            while self._w.buf:
+                n = _write_some(self.master, self._w.buf)
+                if not n:
+                    break
+                del self._w.buf[:n]
+            self._watching = bool(self._w.buf)
+            events = selectors.EVENT_READ | (selectors.EVENT_WRITE if self._watching else 0)
+            self.loop.sel.modify(self.master, events, self._ready)
+
+    def send(self, data: bytes) -> None:
+        with self._lock:
+            if self.master < 0:
+                return
+            if not self._w.buf:
+                n = _write_some(self.master, data)
+                if n == len(data):
+                    return
+                data = data[n:]
             self.overrun += self._w.push(data)
-            self._flush()
-        self.loop.call(push)
+            if self._watching:  # the I/O thread already waits for the pty to drain
+                return
+            self._watching = True
+        self.loop.call(self._flush)
 
     def close(self) -> None:
         self.loop.call(self._close).result(timeout=5)
 
     def _close(self) -> None:
-        if self.master >= 0:
-            self.loop.sel.unregister(self.master)
-            os.close(self.master)
-            os.close(self.slave)
-            self.master = self.slave = -1
+        with self._lock:
+            if self.master >= 0:
+                self.loop.sel.unregister(self.master)
+                os.close(self.master)
+                os.close(self.slave)
+                self.master = self.slave = -1
         try:
             if self.link_path.is_symlink() and os.readlink(self.link_path) == self.slave_name:
                 self.link_path.unlink()

@@ -19,6 +19,7 @@ def test_pyserial_reads_stream_and_gets_answers(tmp_path):
         link = tmp_path / "counter"
         assert link.is_symlink() and os.readlink(link).startswith("/dev/pts/")
         with serial.Serial(str(link), 115200, timeout=2) as s:
+            s.readline()  # the first line may be cut: the stream was running before the port opened
             lines = [s.readline() for _ in range(5)]
             assert all(line.endswith(b"\n") for line in lines)
             seqs = [int(line.split(b",")[0]) for line in lines if b"," in line]
