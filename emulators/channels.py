@@ -459,7 +459,12 @@ class CanEndpoint(Endpoint):
             with self._own_lock:
                 self._own.append((aid, payload, ext))
         msg = can.Message(arbitration_id=aid, data=payload, is_extended_id=ext)
-        self.loop.call(lambda: self.bus.send(msg) if self.bus is not None else None)
+        try:  # straight from the physics thread: python-can buses take send() beside a receiving thread
+            self.bus.send(msg, timeout=0.01)
+        except (can.CanError, OSError) as e:
+            self.overrun += 1  # the bus did not take it (full buffer, interface down): lost, counted
+            if self.overrun == 1:
+                log.warning("CAN send on %s failed: %s (further failures are only counted)", self.port, e)
 
     def close(self) -> None:
         self._running = False
