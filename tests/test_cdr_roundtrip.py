@@ -259,3 +259,11 @@ def test_decode_rejects_garbage() -> None:
         m.decode(b"\x00\x01\x00\x00\xff\xff\xff\x7f", "sensor_msgs/msg/JointState")
     with pytest.raises(m.ProtocolError, match="unknown message type 'nope/msg/X'"):
         m.decode(b"", "nope/msg/X")
+
+
+def test_every_shipped_msg_file_is_registered() -> None:
+    assert set(m.shipped_types()) == {
+        "tactile_msgs/msg/TactileState", "tactile_msgs/msg/TactileContact", "tactile_msgs/msg/TactileContacts",
+        "touchstack_msgs/msg/BioTacData", "touchstack_msgs/msg/BioTacHand", "touchstack_msgs/msg/Classification",
+        "touchstack_msgs/msg/RegisterWrite"}
+    assert all(m.known(t) and m.type_hash(t).startswith("RIHS01_") for t in m.shipped_types())

@@ -99,3 +99,43 @@ def test_help_everywhere() -> None:
     for cmd in ("serve", "echo", "info", "record"):
         r = touchstack(cmd, "--help")
         assert r.returncode == 0 and "--no-multicast" in r.stdout and "--connect" in r.stdout, cmd
+
+
+def test_record_until_sigterm_leaves_a_complete_file(tmp_path: Path) -> None:
+    import re
+    import signal
+    import time
+
+    out = tmp_path / "stopped.mcap"
+    ep = free_endpoint()
+    peer = start_peer(ep)
+    try:
+        rec = subprocess.Popen([sys.executable, "-m", "touchstack.apps.cli", "record", "touchstack/**", "--out",
+                                str(out), "--compression", "lz4", "--connect", ep, "--no-multicast"],
+                               stderr=subprocess.PIPE, text=True)
+        assert rec.stderr is not None
+        assert rec.stderr.readline().startswith("recording touchstack/**")
+        time.sleep(3.0)
+        rec.send_signal(signal.SIGTERM)
+        assert rec.wait(timeout=30) == 0
+        tail = rec.stderr.read()
+    finally:
+        stop_peer(peer)
+    written = int(re.search(r"wrote (\d+) messages", tail).group(1))  # type: ignore[union-attr]
+    assert written > 0
+    with out.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == written
+        decoded = [d for _, _, _, d in reader.iter_decoded_messages()]
+    assert all(d.name == ["gripper_opening"] for d in decoded)
+
+
+def test_record_duration(tmp_path: Path) -> None:
+    out = tmp_path / "timed.mcap"
+    r = run_against_peer(["record", "touchstack/testrig/**", "--out", str(out), "--duration", "1.5"], [])
+    assert r.returncode == 0, r.stderr
+    with out.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics is not None and summary.statistics.message_count > 0
