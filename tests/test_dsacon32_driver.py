@@ -21,7 +21,6 @@ from touchstack.drivers.dsacon32 import codec as c
 from touchstack.drivers.dsacon32.driver import Dsacon32, DsaconFrame, TimestampUnwrapper
 from touchstack.drivers.errors import DeviceReportedError
 from touchstack.emulators.dsacon32 import CALIBRATION_FILE, Dsacon32Emulator, ResistiveResponse, load_layout
-from touchstack.emulators.faults import FaultCommand
 from touchstack.emulators.rig import Rig
 from touchstack.perception.tactile_image import angle_difference_rad, contact_features
 
@@ -56,11 +55,6 @@ def dsa_rig(tmp_path: Path, *, speed: float | None = SPEED, seed: int = 1, drive
             yield rig, dev, emulator
         finally:
             dev.close()
-
-
-def clear_faults(rig: Rig) -> None:
-    # FaultControl.clear(device) clashes on its `kind` keyword (rig.py); send the command directly
-    rig.command(FaultCommand("dsa", "clear", {}))
 
 
 def read_for(dev: Dsacon32, rig: Rig, sim_s: float) -> list[DsaconFrame]:
@@ -120,7 +114,7 @@ def test_corruption_loses_only_corrupted_frames_and_counts_them(tmp_path: Path) 
         rig.faults.corrupt("dsa", probability=0.002, count=25)
         frames = read_for(dev, rig, 60.0)
         corrupted = rig.slots["dsa"].faults.counts.corrupted
-        clear_faults(rig)
+        rig.faults.clear("dsa")
         frames += read_for(dev, rig, 0.5)
         got = [f.timestamp_ms for f in frames]
         sent = emu.fw.frames_sent
@@ -144,7 +138,7 @@ def test_dropped_bytes_truncate_frames_which_are_skipped(tmp_path: Path) -> None
         dev.read_frame(timeout_s=5.0)
         rig.faults.drop("dsa", probability=0.01, count=10)
         frames = read_for(dev, rig, 10.0)
-        clear_faults(rig)
+        rig.faults.clear("dsa")
         frames += read_for(dev, rig, 0.5)
         got = [f.timestamp_ms for f in frames]
         assert got == sorted(got) and len(got) > 250
