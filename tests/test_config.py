@@ -90,3 +90,11 @@ def test_serve_names_the_device_that_cannot_start(tmp_path: Path) -> None:
     assert r.returncode == 2
     assert f"cannot start devices.g (teensy-gripper on {missing})" in r.stderr
     assert f"cannot open serial port {missing}" in r.stderr
+
+
+def test_serve_rejects_names_that_cannot_be_keys(tmp_path: Path) -> None:
+    p = write(tmp_path, 'rig = "my rig"\n[devices.g]\ntype = "teensy-gripper"\nport = "/dev/null"\n')
+    r = subprocess.run([sys.executable, "-m", "touchstack.apps.cli", "serve", str(p), "--no-multicast"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert f"{p}: rig: rig 'my rig' cannot be part of a zenoh key" in r.stderr

@@ -85,6 +85,10 @@ class McapRecorder:
         self.written += 1
         return True
 
+    @property
+    def channel_count(self) -> int:
+        return len(self._channels)
+
     def close(self) -> None:
         self._writer.finish()
         self._file.close()
@@ -129,6 +133,6 @@ def run(args: argparse.Namespace) -> int:
         for sig, h in previous.items():
             signal.signal(sig, h)
     skipped = "".join(f", skipped {n} ({why})" for why, n in rec.skipped.items())
-    print(f"wrote {rec.written} messages on {len(rec._channels)} channel(s) to {args.out}{skipped}; "
+    print(f"wrote {rec.written} messages on {rec.channel_count} channel(s) to {args.out}{skipped}; "
           f"{gaps.summary()}", file=sys.stderr)
     return 0

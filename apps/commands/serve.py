@@ -27,7 +27,7 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from touchstack.apps.bus import open_session
+    from touchstack.apps.bus import device_key, open_session
     from touchstack.apps.node import DeviceNode
     from touchstack.drivers import ConfigError, TouchstackError, load_config, open_device
 
@@ -41,7 +41,12 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("no such device", source=cfg.source, key="--only", value=unknown[0],
                               allowed=", ".join(names))
         names = [n for n in names if n in args.only]
-    # every config error is reported before anything is opened
+    # every config error is reported before anything is opened; names become key chunks
+    for n in names:
+        try:
+            device_key(rig, n)
+        except ConfigError as e:
+            raise ConfigError(str(e), source=cfg.source) from None
     drivers = [(n, open_device(cfg.devices[n].entry(), name=n, source=cfg.source)) for n in names]
 
     stop = threading.Event()
