@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pybullet as p
 
 if TYPE_CHECKING:
     from .scene import Scene
@@ -54,6 +55,7 @@ class Stage:
             self._go_home()
             obj = self.scene.swap_object(str(params["object"]), params.get("state") or None,
                                          int(params.get("instance", 0)))
+            self._aim_gripper(obj)
             off = params.get("offset_m", (0.0, 0.0))
             self.scene.place_object(obj, (float(off[0]), float(off[1])), float(params.get("yaw_rad", 0.0)))
         elif action == "remove":
@@ -83,6 +85,20 @@ class Stage:
             d["wrist_angle_rad"] = self.scene.arm.wrist_angle_rad
             d["trajectory_running"] = self._trajectory is not None
         return d
+
+    def _aim_gripper(self, obj: Any) -> None:
+        """A fixed gripper is raised or lowered to the new object's grip height, as the seed's operator held each
+        container between the fingertips. (On an arm the home pose stays: the containers are of one height.)"""
+        from .scene import _grip_height_m
+
+        g = self.scene.gripper
+        if g is None or self.scene.arm is not None:
+            return
+        gx, gy, gz = self.scene.grasp_point_m
+        z = _grip_height_m(obj)
+        pos, orn = p.getBasePositionAndOrientation(g.body, physicsClientId=self.world.client)
+        g.set_pose((pos[0], pos[1], pos[2] + z - gz), orn)
+        self.scene.grasp_point_m = (gx, gy, z)
 
     def _arm(self) -> Any:
         if self.scene.arm is None:

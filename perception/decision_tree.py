@@ -19,7 +19,8 @@ def fit_pruned_tree(x: ArrayLike, y: ArrayLike, *, holdout_fraction: float = 0.2
     X = np.asarray(x, dtype=float)
     Y = np.asarray(y)
     classes, counts = np.unique(Y, return_counts=True)
-    can_hold_out = len(Y) >= 8 and counts.min() >= 2
+    n_hold = int(np.ceil(len(Y) * holdout_fraction))
+    can_hold_out = counts.min() >= 2 and n_hold >= len(classes) and len(Y) - n_hold >= len(classes)
     if not can_hold_out:
         return DecisionTreeClassifier(criterion="entropy", random_state=seed).fit(X, Y)
     xa, xb, ya, yb = train_test_split(X, Y, test_size=holdout_fraction, stratify=Y, random_state=seed)
@@ -54,7 +55,10 @@ def cross_validate(x: ArrayLike, y: ArrayLike, *, folds: int = 10, seed: int = 0
     X = np.asarray(x, dtype=float)
     Y = np.asarray([str(v) for v in np.asarray(y)])
     labels = sorted(set(Y.tolist()))
-    k = max(2, min(folds, int(min(np.unique(Y, return_counts=True)[1]))))
+    fewest = int(min(np.unique(Y, return_counts=True)[1]))
+    if fewest < 2:
+        raise ValueError(f"cross-validation needs at least 2 instances of every class; one class has {fewest}")
+    k = min(folds, fewest)
     pred = np.empty(len(Y), dtype=object)
     for train, test in StratifiedKFold(n_splits=k, shuffle=True, random_state=seed).split(X, Y):
         pred[test] = fit_pruned_tree(X[train], Y[train], seed=seed).predict(X[test])

@@ -49,6 +49,9 @@ class TeensyOptions:
     timeout_s: float = 1.0  # per request, wall time (a dead link, not a device-time deadline)
     retries: int = 2
     max_force_n: float = 15.0  # safety: grip force limit, also written to the device (FLIM)
+    #: motor current limit written to the device (ILIM) before FLIM; 0 keeps the device's own. The grip force the
+    #: firmware accepts is capped by what this current produces (about 20 N at the 400 mA default).
+    current_limit_ma: float = 0.0
     max_velocity_m_s: float = 0.05
     min_position_m: float = 0.0
     max_position_m: float = 0.110
@@ -185,6 +188,8 @@ class TeensyGripper(Gripper[TeensyOptions]):
         if self.options.require_crc and not self._is_can:
             self.request("CRC", "REQUIRE")
         self.request("VLIM", f"{self.options.max_velocity_m_s * 1000:g}")
+        if self.options.current_limit_ma > 0:
+            self.request("ILIM", f"{self.options.current_limit_ma:g}")
         self.request("FLIM", f"{self.options.max_force_n:g}")
 
     def _do_start(self) -> None:

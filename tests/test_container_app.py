@@ -1,0 +1,51 @@
+"""Seed 000's grasp over the bus on the emulated lab (rig process, serve process, this process on zenoh):
+the switching controller's impact force on a rigid block stays near the probing force, the pure force
+controller's does not (Fig. 7 vs Fig. 6); a container trial yields the six features."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from touchstack.apps.grasp_profiles import load_profile
+from touchstack.apps.grasp_trial import TrialConfig, open_fully, run_trial
+from touchstack.apps.gripper_client import GripperClient
+from touchstack.apps.lab import EmulatedLab
+
+
+@pytest.fixture(scope="module")
+def lab_client():  # type: ignore[no-untyped-def]
+    prof = load_profile("teensy")
+    with EmulatedLab(prof.rig, seed=1, device_options=prof.options) as lab:
+        assert lab.session is not None
+        client = GripperClient(lab.session, lab.rig, prof.gripper, prof.force)
+        yield lab, client, prof
+        client.close()
+
+
+def _grasp(lab, client, prof, obj: str, state: str, cfg: TrialConfig):  # type: ignore[no-untyped-def]
+    open_fully(client, prof.open_m)
+    lab.scene("place", object=obj, state=state, instance=0, yaw_rad=0.3)
+    return run_trial(client, cfg, prof.open_m)
+
+
+def test_switching_controller_limits_impact_force(lab_client) -> None:  # type: ignore[no-untyped-def]
+    lab, client, prof = lab_client
+    hybrid = _grasp(lab, client, prof, "rigid_block", "", TrialConfig(controller="hybrid", force_n=20.0))
+    force = _grasp(lab, client, prof, "rigid_block", "", TrialConfig(controller="force", force_n=20.0))
+    assert not hybrid.error and not force.error, (hybrid.error, force.error)
+    # both measured with the same fingertip sensors; the hybrid's peak is bounded by the probe, the pure force
+    # controller's momentum at impact overshoots it
+    # (peak over the sensed probing force: the taxels read part of the grip force, the ratio cancels that)
+    assert hybrid.peak_force_n <= 1.10 * hybrid.steady_force_n
+    assert force.peak_force_n > 1.10 * force.steady_force_n
+
+
+def test_container_trial_gives_the_six_features(lab_client) -> None:  # type: ignore[no-untyped-def]
+    lab, client, prof = lab_client
+    out = _grasp(lab, client, prof, "water_bottle", "empty_open", TrialConfig(force_n=20.0))
+    assert out.features is not None, out.error
+    f = out.features
+    assert 0.05 < f.p_first_m < 0.08  # a 65 mm bottle
+    assert f.p_steady_m < f.p_first_m and f.dt_s > 0 and f.f_steady_n > 0
+    assert np.all(np.isfinite(f.vector()))
