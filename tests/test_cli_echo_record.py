@@ -139,3 +139,47 @@ def test_record_duration(tmp_path: Path) -> None:
     with out.open("rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics is not None and summary.statistics.message_count > 0
+
+
+def test_echo_learns_unknown_type_from_the_node_info() -> None:
+    """A type touchstack does not ship: echo asks the publisher's info queryable for its definition. The samples are
+    encoded here with mcap_ros2's writer, so neither side's CDR comes from the code that decodes it."""
+    import threading
+
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from touchstack.apps import bus
+
+    typename = "labz_msgs/msg/Thing"
+    schema = "string label\nfloat64[] xs\n"
+    encode = serialize_dynamic(typename, schema)[typename]
+    ep = free_endpoint()
+    session = bus.open_session(bus.BusConfig(listen=(ep,), multicast_scouting=False))
+    stop = threading.Event()
+
+    def answer(q: object) -> None:
+        body = json.dumps({"message_definitions": {typename: schema}})
+        q.reply("touchstack/lab/probe/info", body)  # type: ignore[attr-defined]
+
+    def publish() -> None:
+        pub = bus.StreamPublisher(session, "touchstack/lab/probe/things", typename)
+        while not stop.wait(0.02):
+            pub.put(bytes(encode({"label": f"n{pub.seq}", "xs": [0.5, float(pub.seq)]})), 1.0 + pub.seq)
+
+    qbl = session.declare_queryable("touchstack/lab/probe/info", answer)
+    t = threading.Thread(target=publish, daemon=True)
+    t.start()
+    try:
+        r = touchstack("echo", "touchstack/lab/probe/things", "--count", "2", "--json", "--timeout", "30",
+                       "--connect", ep, "--no-multicast")
+    finally:
+        stop.set()
+        t.join()
+        qbl.undeclare()
+        session.close()
+    assert r.returncode == 0, r.stderr
+    rows = [json.loads(line) for line in r.stdout.splitlines()]
+    for row in rows:
+        assert row["type"] == typename
+        assert row["msg"] == {"label": f"n{row['seq']}", "xs": [0.5, float(row["seq"])]}
+        assert row["device_time_ns"] == (1 + row["seq"]) * 10**9
