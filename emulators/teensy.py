@@ -19,6 +19,7 @@ sim time, and talks to a :class:`GripperPlant`. :class:`TeensyGripperEmulator` b
 
 from __future__ import annotations
 
+import logging
 import math
 import tomllib
 from collections.abc import Callable
@@ -34,6 +35,7 @@ from .device import CanChannel, Channel, DeviceEmulator, EmulatorContext, Stream
 from .registry import register_emulator
 
 PARAMS_FILE = Path(__file__).with_name("teensy_firmware.toml")
+log = logging.getLogger(__name__)
 
 
 def load_params(overrides: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -629,6 +631,7 @@ class TeensyFirmware:
         try:
             self._control()
         except Exception as e:  # a firmware never dies; it stops the motor and reports
+            log.exception("teensy firmware: control step failed; motor stopped, FAULT reported")
             self.fault = f"{type(e).__name__}"
             self.mode, self.test = "idle", None
             self.plant.drive(0.0, 0.0)
