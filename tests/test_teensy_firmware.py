@@ -317,3 +317,17 @@ def test_parameter_overrides_are_checked() -> None:
     assert load_params({"taxels": {"noise_counts": 0.0}})["taxels"]["noise_counts"] == 0.0
     with pytest.raises(ValueError, match="motor.bogus"):
         load_params({"motor.bogus": 1})
+
+
+def test_tactile_test_never_exceeds_fmax_as_the_taxels_see_it() -> None:
+    # taxel 3 of each finger miscalibrated to read 3x: the fingers' taxel sums pass fmax before the grip (from the
+    # motor current) reaches the target, and the test stops there
+    b = Bench(SpringPlant(width_m=0.05, stiffness_n_m=20000.0))
+    gain = float(b.fw.taxels.gain_mn[3])
+    b.ask(f"CAL 3 {gain * 3:.4f}")
+    b.ask(f"CAL 10 {float(b.fw.taxels.gain_mn[10]) * 3:.4f}")
+    frames, done = _run_test(b, "force=6 fmax=7 dmax=5 rate=200")
+    assert done.get("result") == "FORCE_LIMIT"
+    assert float(done.get("force_n")) < 6.0
+    during = [f for f in frames if f.status & c.STATUS_TEST]
+    assert max(sum(f.taxels_mn[:7]) for f in during) / 1000 < 7.0 + 0.3  # checked every 1 ms control period
