@@ -64,7 +64,7 @@ class McapRecorder:
                             messages.register_definition(name, text)
         if not messages.known(typename):
             return None
-        sid = self._writer.register_schema(typename, "ros2msg", messages.message_definition(typename).encode())
+        sid = int(self._writer.register_schema(typename, "ros2msg", messages.message_definition(typename).encode()))
         self._schemas[typename] = sid
         return sid
 
