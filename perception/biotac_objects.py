@@ -8,6 +8,7 @@ count) and the three robot features are absent (NaN, dropped). The electrode PCA
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -84,11 +85,21 @@ def _fit_predict(train: Sequence[RawTrial], test: Sequence[RawTrial], y_train: N
     return np.asarray(LinearSVC(C=best_c, max_iter=20000).fit(ztr, y_train).predict(zte))
 
 
+def setpoint_of(trial: str) -> str:
+    """The PDC set point in a biotac_penn trial name (``cork_pdc150_1cm_02`` -> ``pdc150``)."""
+    m = re.search(r"pdc\d+", trial)
+    if not m:
+        raise ValueError(f"trial name {trial!r} carries no PDC set point (pdcNNN)")
+    return m.group(0)
+
+
 def classify_objects(trials: Sequence[RawTrial], folds: int = 5, seed: int = 0,
-                     c_grid: Sequence[float] = (0.001, 0.01, 0.1, 1.0)) -> dict:
-    """Stratified k-fold over trials (each trial predicted once, by a model that never saw it); linear SVM on the
-    standardised signed-log static features. Returns accuracy, confusion matrix (rows true, columns predicted)."""
-    from sklearn.model_selection import StratifiedKFold
+                     c_grid: Sequence[float] = (0.001, 0.01, 0.1, 1.0), hold_out: str = "trial") -> dict:
+    """Linear SVM on the standardised signed-log static features; each trial is predicted once, by a model that never
+    saw it. ``hold_out="trial"``: stratified k-fold over trials. ``hold_out="setpoint"``: leave one PDC set point out
+    (train on two squeeze forces, test on the third), a harder shift. Returns accuracy and the confusion matrix
+    (rows true, columns predicted)."""
+    from sklearn.model_selection import LeaveOneGroupOut, StratifiedKFold
 
     labels = sorted({t.object_name for t in trials})
     y = np.array([labels.index(t.object_name) for t in trials])
@@ -96,12 +107,20 @@ def classify_objects(trials: Sequence[RawTrial], folds: int = 5, seed: int = 0,
         raise ValueError(f"need at least two objects to classify, got {labels}")
     rng = np.random.default_rng(seed)
     pred = np.full(len(y), -1)
-    for tr, te in StratifiedKFold(folds, shuffle=True, random_state=seed).split(np.zeros(len(y)), y):
+    if hold_out == "trial":
+        splits = StratifiedKFold(folds, shuffle=True, random_state=seed).split(np.zeros(len(y)), y)
+    elif hold_out == "setpoint":
+        groups = [setpoint_of(t.trial) for t in trials]
+        splits = LeaveOneGroupOut().split(np.zeros(len(y)), y, groups)
+        folds = len(set(groups))
+    else:
+        raise ValueError(f"hold_out must be 'trial' or 'setpoint', got {hold_out!r}")
+    for tr, te in splits:
         pred[te] = _fit_predict([trials[i] for i in tr], [trials[i] for i in te], y[tr], c_grid, rng)
     conf = np.zeros((len(labels), len(labels)), dtype=int)
     np.add.at(conf, (y, pred), 1)
     n_feat = len(RAW_PHASES) * (hs.FEATURES_PER_PHASE - len(hs.ROBOT_FEATURES))
     return {"labels": labels, "n_trials": int(len(y)), "n_correct": int(np.sum(pred == y)),
-            "accuracy": float(np.mean(pred == y)), "confusion": conf.tolist(), "folds": folds,
+            "accuracy": float(np.mean(pred == y)), "confusion": conf.tolist(), "folds": folds, "hold_out": hold_out,
             "phases": list(RAW_PHASES), "n_features": n_feat,
             "trials": [t.trial for t in trials], "predicted": [labels[p] for p in pred]}

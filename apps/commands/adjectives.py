@@ -49,7 +49,9 @@ def register(sub: Any) -> None:
     r = s.add_parser("raw-check", help="classify the five raw-recording objects with trials held out")
     r.add_argument("--data", type=Path, default=Path("/work/shared/data/biotac_penn"),
                    help="folder of biotac_penn *.npz files (default: the shared data folder)")
-    r.add_argument("--folds", type=int, default=5)
+    r.add_argument("--folds", type=int, default=5, help="CV folds over trials (with --hold-out trial)")
+    r.add_argument("--hold-out", choices=("trial", "setpoint"), default="trial",
+                   help="hold out trials (stratified k-fold) or a whole PDC set point (leave one of 100/150/200 out)")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_raw_check)
@@ -201,7 +203,7 @@ def cmd_raw_check(args: argparse.Namespace) -> int:
 
     try:
         trials = bo.load_biotac_penn(args.data)
-        res = bo.classify_objects(trials, folds=args.folds, seed=args.seed)
+        res = bo.classify_objects(trials, folds=args.folds, seed=args.seed, hold_out=args.hold_out)
     except (OSError, ValueError) as e:
         return _fail("raw-check", e)
     if args.json:
@@ -209,7 +211,9 @@ def cmd_raw_check(args: argparse.Namespace) -> int:
         return 0
     labels = res["labels"]
     print(f"{res['n_trials']} trials of {len(labels)} objects from {args.data}; {res['n_features']} static features "
-          f"({', '.join(res['phases'])}); {args.folds}-fold CV over trials, stratified by object")
+          f"({', '.join(res['phases'])}); "
+          + (f"{res['folds']}-fold CV over trials, stratified by object" if res["hold_out"] == "trial"
+             else f"leave one PDC set point out ({res['folds']} folds)"))
     print(f"accuracy {res['accuracy']:.3f} ({res['n_correct']}/{res['n_trials']})   chance {1 / len(labels):.2f}")
     w = max(len(s) for s in labels)
     print("confusion (rows true, columns predicted):")
