@@ -173,6 +173,8 @@ def geometry_info(g: TactileGeometry, device: str) -> dict[str, Any]:
 # --- pressure channels ----------------------------------------------------------------------------------------------
 
 def pressure_messages(f: PressureFrame, ctx: Context) -> Messages:
+    """One FluidPressure per channel. fluid_pressure is the driver's value (gauge or differential, as the sensor
+    measures); sensor_msgs documents absolute pressure, so consumers needing absolute add the ambient pressure."""
     out: Messages = []
     for i, pa in enumerate(np.asarray(f.pressure_pa, dtype=np.float64)):
         t = float(f.channel_time_s[i]) if len(f.channel_time_s) > i else f.device_time_s
