@@ -28,11 +28,12 @@ import os
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, TypeVar
 
 from touchstack.drivers import txlink_codec as tc
 from touchstack.drivers.errors import ConfigError
@@ -48,6 +49,7 @@ from .wire import CanWire, StreamWire
 from .world import World
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 
 @dataclass
@@ -625,22 +627,23 @@ class Rig:
         self._cmds.append((cmd, fut))
         return fut.result(timeout=timeout_s)
 
+    def call_in_physics(self, fn: Callable[[], T], timeout_s: float = 10.0) -> T:
+        """Run ``fn()`` in the physics thread at the next step boundary and return its result (in manual mode:
+        right away, between advances). Everything that touches the world from outside goes through here."""
+        if self._thread is None:
+            with self._lock:
+                return fn()
+        fut: Future[T] = Future()
+        self._cmds.append((fn, fut))  # type: ignore[arg-type]
+        return fut.result(timeout=timeout_s)
+
     def scene_command(self, action: str, timeout_s: float = 10.0, **params: Any) -> dict[str, Any]:
         """Act on the scene at the next step boundary (``emulators/stage.py``: place, remove, rotate, lift,
         wrist_trajectory, home, describe)."""
-        if self.stage is None:
-            raise ConfigError("this rig has no scene to act on", key="scene")
         stage = self.stage
-
-        def act() -> dict[str, Any]:
-            return stage.apply(action, params)
-
-        if self._thread is None:
-            with self._lock:
-                return act()
-        fut: Future[dict[str, Any]] = Future()
-        self._cmds.append((act, fut))  # type: ignore[arg-type]
-        return fut.result(timeout=timeout_s)
+        if stage is None:
+            raise ConfigError("this rig has no scene to act on", key="scene")
+        return self.call_in_physics(lambda: stage.apply(action, params), timeout_s)
 
     def _check_command(self, cmd: FaultCommand) -> None:
         if cmd.device not in self.slots:

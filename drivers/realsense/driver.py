@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..base import DeviceInfo
-from ..errors import DeviceTimeout, DisconnectedError, MissingDependencyError, ProtocolError
+from ..errors import ConfigError, DeviceTimeout, DisconnectedError, MissingDependencyError, ProtocolError
 from ..frames import CameraIntrinsics, RgbdFrame
 from ..interfaces import RgbdCamera
 from ..ports import parse_port
@@ -272,7 +272,7 @@ class RealSenseCamera(RgbdCamera[RealSenseOptions]):
         super().__init__(port, options, name=name)
         self._spec = parse_port(port)
         if self._spec.scheme not in ("realsense", "file", "realsense+tcp"):
-            raise ProtocolError(f"{self.name}: port {port!r} is not a RealSense source ({self.port_help})")
+            raise ConfigError("not a RealSense source", key=f"{self.name}.port", value=port, allowed=self.port_help)
         self._source: _Pipeline | _SoftwareCamera | None = None
         self._align: Any = None
         self._intr: CameraIntrinsics | None = None
