@@ -5,7 +5,8 @@ Per sensor (bound to a scene gripper pad by the emulator's ``pads`` option), aft
 * PDC — fluid pressure: the pad's total normal force over the skin's effective area, plus the rig's drift fault (Pa)
   and a slow random walk;
 * PAC — the same pressure through the AC coupling (first-order high-pass), plus the slip vibration the scene's
-  :class:`~touchstack.emulators.contact.SlipVibration` makes over the touched material's texture, as pressure;
+  :class:`~touchstack.emulators.contact.SlipVibration` makes over the touched material's texture, as pressure,
+  evaluated at each PAC sample's own time (2200 Hz; the texture phase integrates slip speed / period);
 * electrodes — each impedance rises with the force of the contact points near it on the core (Gaussian in distance,
   weighted by how squarely the electrode faces the pad) and falls slightly with the total force (skin bulge);
 * TDC / TAC — the scene's :class:`~touchstack.emulators.contact.ThermalSkin` (heat flow into the touched material
@@ -63,7 +64,9 @@ class _Sensor:
         self.vib = SlipVibration(rng)
         self.pressure_pa = 0.0
         self.pac_pa = 0.0
-        self.pac_pa_total = 0.0
+        self.vib_pa = 0.0
+        self.vib_t_s: float | None = None
+        self.contacts: list[Any] = []
         self._p_prev = 0.0
         self.walk_counts = 0.0
         self.el_load = np.zeros(bt.ELECTRODES_BIOTAC)  # Σ force × weight per electrode (N)
@@ -124,11 +127,10 @@ class PhysicsSource:
             force = float(sum(c.normal_force_n for c in contacts))
             s.force_n = force
             s.pressure_pa = force / self.area_m2 + drift
-            vib_pa = s.vib.step(dt, contacts) / self.area_m2
+            s.contacts = contacts
             a = self.hp_rc_s / (self.hp_rc_s + dt)
             s.pac_pa = a * (s.pac_pa + s.pressure_pa - s._p_prev)
             s._p_prev = s.pressure_pa
-            s.pac_pa_total = s.pac_pa + vib_pa
             s.walk_counts += self.noise["pdc_walk_counts_per_sqrt_s"] * math.sqrt(dt) * float(s.rng.standard_normal())
             self._electrodes(s, contacts)
             area = s.pad.contact_area_m2() if (s.pad is not None and contacts) else 0.0
@@ -162,7 +164,12 @@ class PhysicsSource:
         if channel == bt.Channel.PDC:
             x = s.rest_pdc + s.pressure_pa / bt.PDC_PA_PER_COUNT + s.walk_counts + n["pdc"] * r()
         elif channel == bt.Channel.PAC:
-            x = s.rest_pac + s.pac_pa_total / bt.PAC_PA_PER_COUNT + n["pac"] * r()
+            # texture vibration evaluated at the sample's own time (2200 Hz), over the last step's contacts
+            dt = t_s - s.vib_t_s if s.vib_t_s is not None else 0.0
+            if dt > 0 or s.vib_t_s is None:
+                s.vib_pa = s.vib.step(max(dt, 0.0), s.contacts) / self.area_m2
+                s.vib_t_s = t_s
+            x = s.rest_pac + (s.pac_pa + s.vib_pa) / bt.PAC_PA_PER_COUNT + n["pac"] * r()
         elif channel == bt.Channel.TDC:
             x = s.t_th / bt.TDC_C_PER_COUNT + n["tdc"] * r()
         elif channel == bt.Channel.TAC:

@@ -78,3 +78,39 @@ def test_cold_steel_cools_the_finger_faster_than_foam(monkeypatch: pytest.Monkey
     d_tdc_foam, d_tac_foam = out["ball"]
     assert d_tdc_steel < -0.02 and d_tac_steel < -0.003  # °C and °C/s: cooling
     assert d_tdc_steel < 5 * d_tdc_foam and d_tac_steel < 5 * min(d_tac_foam, 0.0) - 0.002
+
+
+def pac_while_sliding(obj: str, monkeypatch: pytest.MonkeyPatch) -> tuple[float, float]:
+    """PAC spread (Pa) while the grasped object is held still, then dragged down between the pads at 2 cm/s."""
+    import pybullet as p
+
+    with Rig("biotac-gripper", manual=True, seed=3, sets=[f'scene.objects=[{{name="{obj}"}}]']) as rig:
+        adapter = LockstepRigAdapter(rig)
+        monkeypatch.setattr(drv, "open_spi", lambda port, bit_rate_hz: adapter)
+        cl, body = rig.world.client, rig.scene.object.body
+        pos0 = p.getBasePositionAndOrientation(body, physicsClientId=cl)[0]
+        # a stiff spring to a moving point: the object is pulled through the grasp (friction resists)
+        cid = p.createConstraint(body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos0, physicsClientId=cl)
+        drag = {"v": 0.0, "z": pos0[2]}
+
+        def pull(_t: float) -> None:
+            drag["z"] += drag["v"] * rig.world.dt_s
+            p.changeConstraint(cid, (pos0[0], pos0[1], drag["z"]), maxForce=200, physicsClientId=cl)
+
+        rig.world.on_pre_step(pull)
+        with BioTac("spi+tcp://rig:0") as dev:
+            rig.scene.gripper.jaw.drive(-0.04, 8.0)
+            for _ in range(150):
+                dev.read_frames()
+            hold = np.concatenate([dev.read_frames()[0].pac_pa for _ in range(50)])
+            drag["v"] = -0.02
+            slide = np.concatenate([dev.read_frames()[0].pac_pa for _ in range(50)])
+    return float(hold.std()), float(slide.std())
+
+
+def test_slip_over_texture_shows_in_pac(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Sliding over rough wood makes the AC pressure vibrate far above the sensor's noise; smooth steel hardly."""
+    wood_hold, wood_slide = pac_while_sliding("rigid_block", monkeypatch)
+    _, steel_slide = pac_while_sliding("dummy", monkeypatch)
+    assert wood_hold < 2.0  # at rest: the sensor's own noise (2 counts × 0.37 Pa)
+    assert wood_slide > 10 * wood_hold and wood_slide > 10 * steel_slide
