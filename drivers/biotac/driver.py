@@ -129,6 +129,7 @@ class BioTac(MultimodalFingertip[BioTacOptions]):
                          bt.format_flex(info.flex_version), info.cpu_speed_khz / 1000)
             else:
                 self._absent[k] = info.serial
+                log.info("%s: no BioTac on CS 0x%02X (serial reads %r)", self.name, bt.chip_select(k), info.serial)
         if not self._sensors:
             raise DisconnectedError(f"{self.name}: no BioTac answered on {self.port}: the serial numbers read "
                                     f"{[s for s in self._absent.values()]!r} (a sensor's starts 'BT'). Check the "
@@ -259,7 +260,8 @@ class BioTac(MultimodalFingertip[BioTacOptions]):
 
     def read_frame(self, timeout_s: float = 1.0) -> FingertipFrame:
         """The next frame of one sensor (frames come sensor by sensor, oldest first; ``seq`` is the frame index,
-        the same for every sensor of one frame)."""
+        the same for every sensor of one frame). Reading is synchronous: a frame is sampled when asked for, so the
+        SPI master's own deadline applies (the rig link's 2 s), not ``timeout_s``."""
         self.require_running("read frames")
         if not self._queue:
             self._queue.extend(self.read_frames())
