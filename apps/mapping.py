@@ -4,8 +4,8 @@ node publishes and accepts; docs/bus.md restates it as a table.
 ==================  =====================================================  =================================
 family              streams (``touchstack/<rig>/<device>/<stream>``)        commands (``.../cmd/<name>``)
 ==================  =====================================================  =================================
-gripper             joint_states  sensor_msgs/JointState (m, m/s, N)       position, velocity, effort, close
-                                                                           (std_msgs/Float64); open, stop
+gripper             joint_states  sensor_msgs/JointState (m, m/s, N)       position, velocity, effort, close,
+                                                                           effort_limit (std_msgs/Float64); open, stop
                                                                            (std_msgs/Empty)
 servo_bus           joint_states  sensor_msgs/JointState (rad, rad/s, Nm)  write (touchstack_msgs/RegisterWrite)
 tactile_array       tactile, tactile_raw  tactile_msgs/TactileState        tare (std_msgs/Empty)

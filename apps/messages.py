@@ -175,24 +175,28 @@ def header(t_s: float, frame_id: str) -> Any:
 
 # --- printing -----------------------------------------------------------------------------------------------------
 
-#: rosbags' names that are not fields of the .msg (the placeholder byte of empty structs is still on the wire)
-_HIDDEN = ("__msgtype__", "structure_needs_at_least_one_member")
-
-
-def to_plain(msg: Any, max_items: int | None = None) -> Any:
-    """Message → dicts, lists and scalars (numpy arrays become lists), for printing and JSON."""
-    if hasattr(msg, "__dataclass_fields__"):
-        return {k: to_plain(getattr(msg, k), max_items) for k in msg.__dataclass_fields__ if k not in _HIDDEN}
+def to_plain(msg: Any, max_items: int | None = None, short_floats: bool = False) -> Any:
+    """Message → dicts, lists and scalars (numpy arrays become lists), for printing and JSON. Only the fields of the
+    definition appear (not its constants). ``short_floats`` prints float32 values by their shortest float32 repr
+    (0.013, not 0.013000000268220901), as ``ros2 topic echo`` does; off, they keep their exact double value."""
+    msgtype = getattr(msg, "__msgtype__", None)
+    if msgtype is not None:
+        # rosbags gives empty messages a placeholder field (the byte ROS 2 puts on the wire), not in the .msg
+        names = [f for f, _ in _class_and_fields(msgtype)[1] if f != "structure_needs_at_least_one_member"]
+        return {k: to_plain(getattr(msg, k), max_items, short_floats) for k in names}
     if isinstance(msg, np.ndarray):  # cut before converting: an image is a million items
-        items = msg.ravel()[: max_items].tolist() if max_items is not None else msg.tolist()
+        flat = msg.ravel()[: max_items] if max_items is not None else msg.ravel()
+        items = [float(str(x)) for x in flat] if short_floats and msg.dtype == np.float32 else flat.tolist()
         if max_items is not None and msg.size > max_items:
             items.append(f"... ({msg.size} items)")
         return items
     if isinstance(msg, (list, tuple)):
-        items = [to_plain(v, max_items) for v in (msg if max_items is None else msg[:max_items])]
+        items = [to_plain(v, max_items, short_floats) for v in (msg if max_items is None else msg[:max_items])]
         if max_items is not None and len(msg) > max_items:
             items.append(f"... ({len(msg)} items)")
         return items
+    if isinstance(msg, np.float32) and short_floats:
+        return float(str(msg))
     if isinstance(msg, np.generic):
         return msg.item()
     return msg
@@ -201,15 +205,31 @@ def to_plain(msg: Any, max_items: int | None = None) -> Any:
 def format_yaml(msg: Any, max_items: int | None = 32) -> str:
     """Print a message the way ``ros2 topic echo`` does (YAML, nested by indentation)."""
     lines: list[str] = []
-    _emit(to_plain(msg, max_items), 0, lines)
+    _emit(to_plain(msg, max_items, short_floats=True), 0, lines)
     return "\n".join(lines)
+
+
+_YAML_WORDS = {"true", "false", "yes", "no", "on", "off", "null", "~", ".nan", ".inf", "-.inf"}
+
+
+def _needs_quotes(v: str) -> bool:
+    """Strings YAML would read as something else (numbers, booleans, null) or mangle, are quoted."""
+    if v == "" or v.strip() != v or v.lower() in _YAML_WORDS or v[0] in "!&*[]{}|>'\"%@`#,-?":
+        return True
+    if ": " in v or " #" in v or v.endswith(":"):
+        return True
+    try:
+        float(v)
+        return True
+    except ValueError:
+        return False
 
 
 def _scalar(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return repr(v) if (v == "" or v.strip() != v or ":" in v) else v
+        return repr(v) if _needs_quotes(v) else v
     if isinstance(v, float) and math.isnan(v):
         return ".nan"
     return str(v)

@@ -267,3 +267,18 @@ def test_every_shipped_msg_file_is_registered() -> None:
         "touchstack_msgs/msg/BioTacData", "touchstack_msgs/msg/BioTacHand", "touchstack_msgs/msg/Classification",
         "touchstack_msgs/msg/RegisterWrite"}
     assert all(m.known(t) and m.type_hash(t).startswith("RIHS01_") for t in m.shipped_types())
+
+
+def test_format_yaml_like_ros2_topic_echo() -> None:
+    status = m.make("diagnostic_msgs/msg/DiagnosticStatus", level=1, name="touchstack/lab/g", values=[
+        m.make("diagnostic_msgs/msg/KeyValue", key="drops", value="3")])
+    arr = m.make("diagnostic_msgs/msg/DiagnosticArray", header=m.header(1.25, "g"), status=[status])
+    assert m.format_yaml(arr) == "\n".join([
+        "header:", "  stamp:", "    sec: 1", "    nanosec: 250000000", "  frame_id: g",
+        "status:", "- level: 1", "  name: touchstack/lab/g", "  message: ''", "  hardware_id: ''", "  values:",
+        "  - key: drops", "    value: '3'"])
+    assert "OK" not in m.to_plain(status)  # constants are not fields
+    ch = m.make("sensor_msgs/msg/ChannelFloat32", name="p", values=m.array(np.arange(40) * 0.1, "float32"))
+    text = m.format_yaml(ch)
+    assert text.startswith("name: p\nvalues: [0.0, 0.1, 0.2, 0.3") and text.endswith("3.1, ... (40 items)]")
+    assert len(m.format_yaml(ch, max_items=None).split(",")) == 40
