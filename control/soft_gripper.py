@@ -35,6 +35,7 @@ class SoftGripperParams:
     finger_open_rad: float = 0.0
     finger_closed_rad: float = 1.1
     finger_velocity_rad_s: float = 1.5
+    finger_torque_fraction: float = 0.4  # the fingers wrap around the item instead of crushing it (or pushing the jaws)
     spike_delta: float = 0.08  # load rise (fraction of max torque) ...
     spike_window_s: float = 0.06  # ... within this long counts as a sharp spike
     ignore_after_start_s: float = 0.15  # the acceleration transient of starting a move is not a contact
@@ -48,6 +49,8 @@ class SoftGripperParams:
             raise ValueError("jaw_closed_rad must differ from jaw_open_rad")
         if min(self.close_velocity_rad_s, self.open_velocity_rad_s, self.finger_velocity_rad_s) <= 0:
             raise ValueError("velocities must be > 0")
+        if not 0 < self.finger_torque_fraction <= 1:
+            raise ValueError("finger_torque_fraction must be in (0, 1]")
         if self.spike_delta <= 0 or self.spike_window_s <= 0:
             raise ValueError("spike_delta and spike_window_s must be > 0")
 
@@ -56,6 +59,7 @@ class SoftGripperParams:
 class ServoGoal:
     position_rad: float
     velocity_rad_s: float  # profile velocity to move at (> 0)
+    torque_fraction: float | None = None  # bound the servo's torque to this fraction of its maximum (None: keep)
 
 
 @dataclass(frozen=True)
@@ -147,7 +151,8 @@ class SoftGripperController:
         self._enter(Phase.CLOSING_FINGERS, t_s)
         # halt the jaw where it is, then wrap the soft fingers around the object
         return GripperCommand(jaw=ServoGoal(pos, p.close_velocity_rad_s),
-                              fingers=ServoGoal(p.finger_closed_rad, p.finger_velocity_rad_s), event=event)
+                              fingers=ServoGoal(p.finger_closed_rad, p.finger_velocity_rad_s,
+                                                p.finger_torque_fraction), event=event)
 
     def _released(self, t_s: float, pos: float, event: str) -> GripperCommand:
         self.release_time_s = t_s

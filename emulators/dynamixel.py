@@ -370,6 +370,9 @@ class ServoModel:
             pr.active = True
         gain = float(self.phys.get("position_gain_1_s", 60.0)) * self._gain_scale()
         w = pr.vel_rad_s + gain * (pr.pos_rad - self.theta)
+        # a stiff velocity loop under the torque cap (pybullet's implicit joint motor: stable against contacts).
+        # Known simplification: blocked with the goal beyond the stop it pushes at the cap at once, where the
+        # firmware's proportional PWM would build up with the position error.
         self.joint.drive(max(-v_nl, min(v_nl, w)), cap)
 
     def _gain_scale(self) -> float:

@@ -61,6 +61,7 @@ def test_contact_halts_jaw_and_closes_fingers() -> None:
     hit = next(c for c in cmds if c.event == "contact")
     assert hit.jaw is not None and hit.jaw.position_rad < 1.0  # halted where the contact was, not at 2.8
     assert hit.fingers is not None and hit.fingers.position_rad == ctrl.params.finger_closed_rad
+    assert hit.fingers.torque_fraction == ctrl.params.finger_torque_fraction
     assert ctrl.phase is Phase.HOLDING  # fingers had their settle time
 
 

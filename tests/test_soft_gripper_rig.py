@@ -21,6 +21,8 @@ def _apply(bus: DynamixelBus, cmd: GripperCommand) -> None:
         bus.set_goal_position_rad(JAW, cmd.jaw.position_rad)
     if cmd.fingers is not None:
         for i in FINGERS:
+            if cmd.fingers.torque_fraction is not None:
+                bus.set_torque_limit_fraction(i, cmd.fingers.torque_fraction)
             bus.set_profile_velocity_rad_s(i, cmd.fingers.velocity_rad_s)
             bus.set_goal_position_rad(i, cmd.fingers.position_rad)
 
