@@ -9,7 +9,7 @@ incompressible closed/full bottle (tens of kN/m on a 10 g wall) stays stable at 
 
 * wall: ``k_w·q·(1 + s·(q/q_max)²)`` (a thin shell stiffens as it flattens), damping ``c_w``;
 * closed container: the enclosed gas is an isothermal ideal-gas spring on the volume the walls sweep,
-  ``P = P0·V0/(V0 − A·(q_l + q_r))`` (V0 the whole inside when empty, the headspace when full: the liquid is nearly
+  ``P = P0·V0/(V0 − A·q)`` (V0 the whole inside when empty, the headspace when full: the liquid is nearly
   incompressible, so a full closed bottle stays widest; a soda can adds its CO2 overpressure);
 * open full container: the displaced liquid rises in the neck (hydrostatic head ``ρ·g·ΔV/A_neck``) and must flow
   out of the squeezed region, a viscous path lumped as ``flow_resistance_pa_s_m3`` (damping ``R·A²``): the wall
@@ -51,7 +51,7 @@ G_M_S2 = 9.81
 XI1 = 1.841  # first root of J1' (cylindrical tank, first antisymmetric sloshing mode)
 _K_MAX = 2.0e6  # cap of the secant stiffness (N/m) so a preloaded wall stays finite at q → 0
 _INTERNAL_GROUP = 4  # collision group of plungers and stops: they only meet each other
-WALL_L, PLUNGER_L, STOP_L, WALL_R, PLUNGER_R, STOP_R, SLOSH_A, SLOSH_B = range(8)
+WALL, PLUNGER, STOP, RIGID_SIDE, SLOSH_A, SLOSH_B = range(6)
 
 
 def _load_tables() -> tuple[dict[str, dict[str, Any]], dict[str, Material]]:
@@ -175,24 +175,32 @@ class ObjectInstance:
         return float(self.params.get("width_m", 2 * self.params.get("radius_m", 0.0)))
 
     # --- the compliance law -------------------------------------------------------------------------------------
-    def wall_indent_m(self) -> tuple[float, float]:
+    def compression_m(self) -> float:
+        """Total compression along the squeeze axis (m); 0 for rigid objects."""
         if not self.compliant:
-            return 0.0, 0.0
-        s = p.getJointStates(self.body, [WALL_L, WALL_R], physicsClientId=self.world.client)
-        return float(s[0][0]), float(s[1][0])
+            return 0.0
+        return float(p.getJointState(self.body, WALL, physicsClientId=self.world.client)[0])
+
+    def wall_indent_m(self) -> tuple[float, float]:
+        """Indentation of the -x and +x sides (m): the total compression split as the two sides' stiffness does."""
+        q = self.compression_m()
+        k0, k1 = self._k_wall(0), self._k_wall(1)
+        if k0 + k1 <= 0:  # Hertz solids: symmetric
+            return q / 2, q / 2
+        return q * k1 / (k0 + k1), q * k0 / (k0 + k1)
 
     def _k_wall(self, side: int) -> float:
         a1, b1, a2, b2 = self.params["angular_harmonics"]
         th = self.surface_angle_rad + (math.pi if side else 0.0)
-        return float(self.params["wall_stiffness_n_m"]) * max(
+        return float(self.params.get("wall_stiffness_n_m", 0.0)) * max(
             0.2, 1 + a1 * math.cos(th) + b1 * math.sin(th) + a2 * math.cos(2 * th) + b2 * math.sin(2 * th))
 
-    def pressure_gauge_pa(self, q_l: float, q_r: float) -> float:
-        """Internal gauge pressure (Pa) for the walls' indentations (containers)."""
+    def pressure_gauge_pa(self, q: float) -> float:
+        """Internal gauge pressure (Pa) at total compression ``q`` (closed containers, liquid in an open neck)."""
         P = self.params
         if "volume_m3" not in P or "piston_area_m2" not in P:
             return 0.0
-        dv = float(P["piston_area_m2"]) * max(q_l + q_r, 0.0)
+        dv = float(P["piston_area_m2"]) * max(q, 0.0)
         if P.get("closed", False):
             v0 = self._gas_volume_m3()
             dv = min(dv, 0.95 * v0)
@@ -207,40 +215,38 @@ class ObjectInstance:
         P = self.params
         return float(P["volume_m3"]) * max(1.0 - float(P.get("fill_fraction", 0.0)), 1e-3)
 
-    def wall_force_n(self, side: int, q: float, q_other: float) -> float:
-        """Static force (N) wall ``side`` (0 left, 1 right) needs to sit at indentation ``q``."""
+    def squeeze_force_n(self, q: float) -> float:
+        """Static force (N) that holds the object at total compression ``q`` (both sides in series)."""
         P = self.params
         q = max(q, 0.0)
-        if P.get("law", "linear") == "hertz":
+        if P.get("law", "linear") == "hertz":  # each side a Hertz contact against a flat finger, half of q each
             E = float(P["youngs_modulus_pa"]) / (1 - float(P.get("poisson", 0.45)) ** 2)
-            f = 4.0 / 3.0 * E * math.sqrt(float(P["radius_m"])) * q ** 1.5
+            f = 4.0 / 3.0 * E * math.sqrt(float(P["radius_m"])) * (q / 2) ** 1.5
         else:
+            k0, k1 = self._k_wall(0), self._k_wall(1)
+            q0 = q * k1 / (k0 + k1)  # the softer side takes more
             qm = float(P["max_indent_m"])
-            f = self._k_wall(side) * q * (1 + float(P.get("wall_stiffening", 0.0)) * (q / qm) ** 2)
-        f += float(P.get("piston_area_m2", 0.0)) * self.pressure_gauge_pa(*((q, q_other) if side == 0 else (q_other, q)))
-        return f
+            f = k0 * q0 * (1 + float(P.get("wall_stiffening", 0.0)) * (q0 / qm) ** 2)
+        return f + float(P.get("piston_area_m2", 0.0)) * self.pressure_gauge_pa(q)
 
-    def wall_damping_n_s_m(self) -> float:
+    def damping_n_s_m(self) -> float:
+        """Viscous resistance to compression: both sides' wall damping in series, plus liquid leaving an open full
+        container (R·A², the same pressure acting on both sides)."""
         P = self.params
-        c = float(P.get("wall_damping_n_s_m", 1.0))
+        c = float(P.get("wall_damping_n_s_m", 1.0)) / 2
         if P["kind"] == "container" and not P.get("closed", False) and float(P.get("fill_fraction", 0.0)) > 0.5:
             c += float(P["flow_resistance_pa_s_m3"]) * float(P["piston_area_m2"]) ** 2
         return c
 
     def pre_step(self, _t_s: float) -> None:
-        """Set each stop's contact stiffness to the secant of the wall's force law at its indentation (Bullet then
+        """Set the stop's contact stiffness to the secant of the force law at the current compression (Bullet then
         solves the spring implicitly); skip the call when it changed by < 0.1 % (most steps before contact)."""
         cl = self.world.client
-        s = p.getJointStates(self.body, [WALL_L, WALL_R], physicsClientId=cl)
-        q = (float(s[0][0]), float(s[1][0]))
-        c = self._damping
-        q_eps = float(self.params.get("stiffness_eps_m", 2e-4))
-        for side, stop in ((0, STOP_L), (1, STOP_R)):
-            qi = max(q[side], q_eps)
-            k = max(min(self.wall_force_n(side, qi, q[1 - side]) / qi, _K_MAX), 1.0)
-            if abs(k - self._k_set[side]) > 1e-3 * k:
-                p.changeDynamics(self.body, stop, contactStiffness=k, contactDamping=c, physicsClientId=cl)
-                self._k_set[side] = k
+        q = max(float(p.getJointState(self.body, WALL, physicsClientId=cl)[0]), self._q_eps)
+        k = max(min(self.squeeze_force_n(q) / q, _K_MAX), 1.0)
+        if abs(k - self._k_set) > 1e-3 * k:
+            p.changeDynamics(self.body, STOP, contactStiffness=k, contactDamping=self._damping, physicsClientId=cl)
+            self._k_set = k
         if self._slosh_c > 0:
             v = [st[1] for st in p.getJointStates(self.body, [SLOSH_A, SLOSH_B], physicsClientId=cl)]
             p.setJointMotorControlArray(self.body, [SLOSH_A, SLOSH_B], p.TORQUE_CONTROL,
@@ -248,7 +254,9 @@ class ObjectInstance:
 
     _slosh_c: float = 0.0
     _damping: float = 1.0
-    _k_set: list[float] = field(default_factory=lambda: [-1.0, -1.0])
+    _k_set: float = -1.0
+    _q_eps: float = 2e-4
+    _constraints: list[int] = field(default_factory=list)
 
     def patch_half_width_m(self, link: int, force_n: float, pad_modulus_pa: float, pad_poisson: float) -> float:
         """Half-width of the contact patch this object makes on a pad (for taxel spreading)."""
@@ -264,8 +272,8 @@ class ObjectInstance:
             a = (3 * force_n * r / (4 * e_star)) ** (1 / 3)
         else:  # cylinder against the pad: Hertz line contact over the wall band
             a = math.sqrt(4 * force_n * r / (math.pi * float(P.get("wall_height_m", 0.05)) * e_star))
-        if self.compliant and link in (WALL_L, WALL_R):
-            q = self.wall_indent_m()[0 if link == WALL_L else 1]
+        if self.compliant and link in (WALL, RIGID_SIDE):
+            q = self.wall_indent_m()[1 if link == WALL else 0]
             a = max(a, math.sqrt(2 * r * max(q, 0.0)) if P.get("law") != "hertz" else math.sqrt(r * max(q, 0.0)))
         return a
 
@@ -298,6 +306,9 @@ class ObjectInstance:
         if self._hook is not None:
             self.world.remove_hook(self._hook)
             self._hook = None
+        for c in self._constraints:
+            p.removeConstraint(c, physicsClientId=self.world.client)
+        self._constraints = []
         for b in self.bodies:
             self.world.unregister_body(b)
             p.removeBody(b, physicsClientId=self.world.client)
@@ -346,21 +357,18 @@ def _build_rigid(world: "World", obj: ObjectInstance) -> None:
 
 
 def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
-    """Core + two compliant walls (+ slosh pendulum for liquids). See the module docstring."""
+    """Core + rigid side (-x) + compliant wall (+x) (+ slosh pendulum for liquids). See the module docstring."""
     P, cl = obj.params, world.client
     shape, dims, height = _outer_dims(P)
     half_w = float(P["radius_m"]) if shape != "box" else float(P["width_m"]) / 2
-    q_max = float(P["max_indent_m"])
+    q_max = 2 * float(P["max_indent_m"])  # both sides' travel
     m_wall = float(P.get("wall_mass_kg", 0.01))
-    # core: the object's body minus the squeezable band; fingers reach it only past the walls' travel
-    if shape == "box":
-        core = _shape(cl, "box", {"hx": max(half_w - q_max - 0.002, 0.003), "hy": dims["hy"], "hz": dims["hz"]})
-    elif shape == "sphere":
-        core = _shape(cl, "sphere", {"radius": max(half_w - q_max - 0.002, 0.003)})
-    else:
-        # a square core: box–plane contact is far cheaper than cylinder–plane, and fingers never reach it
-        c_half = max(half_w - q_max - 0.002, 0.003)
-        core = _shape(cl, "box", {"hx": c_half, "hy": half_w * 0.7, "hz": height / 2})
+    # core: the object's body minus the squeezable band (stands on the floor; fingers never reach it)
+    c_half = max(half_w - q_max / 2 - 0.002, 0.003)
+    if shape == "sphere":
+        core = _shape(cl, "sphere", {"radius": c_half})
+    else:  # a box core: box–plane contact is far cheaper than cylinder–plane
+        core = _shape(cl, "box", {"hx": c_half, "hy": dims.get("hy", half_w * 0.7), "hz": height / 2})
     vis = _shape(cl, shape, dims, collision=False)
     band = float(P.get("wall_height_m", height * 0.6))
     z_band = float(P.get("wall_center_m", height / 2)) - height / 2
@@ -371,28 +379,26 @@ def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
         for k, v in zip(links, (mass, col, pos, parent, jtype, axis, inertial)):
             links[k].append(v)
 
-    r_stop, d_pl, t_pl = q_max + 0.005, 0.004, 0.003  # the stop outlasts the full travel (no pass-through)
-    for sx in (-1.0, 1.0):
-        base_idx = len(links["mass"])
+    def side_shape(sx: float) -> int:
+        """The outer surface a finger touches on side ``sx``, in a frame at that surface."""
         wshape = P.get("wall_shape", shape)
-        if wshape == "capsule":
-            wall = int(p.createCollisionShape(p.GEOM_CAPSULE, radius=half_w / 2, height=max(band - half_w, 0.005),
-                                              collisionFramePosition=(-sx * half_w / 2, 0, 0), physicsClientId=cl))
-        elif wshape == "box" and shape != "box":
-            wall = _shape(cl, "box", {"hx": 0.002, "hy": half_w * 0.7, "hz": band / 2}, (-sx * 0.002, 0, 0))
-        elif shape == "box":
-            wall = _shape(cl, "box", {"hx": 0.002, "hy": dims["hy"] * 0.9, "hz": band / 2}, (-sx * 0.002, 0, 0))
-        elif shape == "sphere":
-            wall = _shape(cl, "sphere", {"radius": half_w / 2}, (-sx * half_w / 2, 0, 0))
-        else:
-            wall = _shape(cl, "cylinder", {"radius": half_w / 2, "height": band}, (-sx * half_w / 2, 0, 0))
-        add(m_wall, wall, (sx * half_w, 0, z_band), 0, p.JOINT_PRISMATIC, (-sx, 0, 0))
-        # sphere on sphere: always exactly one contact point with depth = indentation (a box plunger grows a second
-        # manifold point and doubles the spring)
-        plunger = _shape(cl, "sphere", {"radius": t_pl / 2})
-        add(0.001, plunger, (-sx * (d_pl + t_pl / 2), 0, 0), base_idx + 1, p.JOINT_FIXED, (0, 0, 1))
-        stop = _shape(cl, "sphere", {"radius": r_stop})
-        add(0.001, stop, (sx * (half_w - d_pl - t_pl - r_stop), 0, z_band), 0, p.JOINT_FIXED, (0, 0, 1))
+        if shape == "box":
+            return _shape(cl, "box", {"hx": 0.002, "hy": dims["hy"] * 0.9, "hz": band / 2}, (-sx * 0.002, 0, 0))
+        if shape == "sphere":
+            return _shape(cl, "sphere", {"radius": half_w / 2}, (-sx * half_w / 2, 0, 0))
+        if wshape == "box":
+            return _shape(cl, "box", {"hx": 0.002, "hy": half_w * 0.7, "hz": band / 2}, (-sx * 0.002, 0, 0))
+        return _shape(cl, "cylinder", {"radius": half_w / 2, "height": band}, (-sx * half_w / 2, 0, 0))
+
+    # sphere on sphere: always one contact point, depth = compression (a box grows a second manifold point and
+    # doubles the spring); the stop outlasts the full travel, so the plunger never passes through it
+    r_stop, d_pl, t_pl = q_max + 0.005, 0.004, 0.003
+    add(m_wall, side_shape(1.0), (half_w, 0, z_band), 0, p.JOINT_PRISMATIC, (-1.0, 0, 0))  # WALL
+    add(0.001, _shape(cl, "sphere", {"radius": t_pl / 2}), (-(d_pl + t_pl / 2), 0, 0), WALL + 1, p.JOINT_FIXED,
+        (0, 0, 1))  # PLUNGER
+    add(0.001, _shape(cl, "sphere", {"radius": r_stop}), (half_w - d_pl - t_pl - r_stop, 0, z_band), 0,
+        p.JOINT_FIXED, (0, 0, 1))  # STOP
+    add(m_wall, side_shape(-1.0), (-half_w, 0, z_band), 0, p.JOINT_FIXED, (0, 0, 1))  # RIGID_SIDE
     liquid_kg = float(P.get("liquid_density_kg_m3", 0.0)) * float(P.get("volume_m3", 0.0)) * float(
         P.get("fill_fraction", 0.0))
     m1, L, zeta = 0.0, 0.0, 0.0
@@ -401,8 +407,8 @@ def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
         nu = float(P.get("liquid_viscosity_pa_s", 1e-3)) / float(P["liquid_density_kg_m3"])
         m1, L, zeta = slosh_mode(half_w * 0.95, fill_h, liquid_kg, nu)
         hinge_z = -height / 2 + 0.05 * height + fill_h
-        add(1e-4, -1, (0, 0, hinge_z), 0, p.JOINT_REVOLUTE, (1, 0, 0))
-        add(m1, -1, (0, 0, 0), len(links["mass"]), p.JOINT_REVOLUTE, (0, 1, 0), (0, 0, -L))
+        add(1e-4, -1, (0, 0, hinge_z), 0, p.JOINT_REVOLUTE, (1, 0, 0))  # SLOSH_A
+        add(m1, -1, (0, 0, 0), SLOSH_A + 1, p.JOINT_REVOLUTE, (0, 1, 0), (0, 0, -L))  # SLOSH_B, bob L below
     total = float(P.get("empty_mass_kg", P.get("mass_kg", 0.1))) + liquid_kg
     base_mass = max(total - sum(links["mass"]), 0.01)
     n = len(links["mass"])
@@ -413,33 +419,32 @@ def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
                           linkInertialFrameOrientations=[(0, 0, 0, 1)] * n, linkParentIndices=links["parent"],
                           linkJointTypes=links["type"], linkJointAxis=links["axis"],
                           flags=p.URDF_USE_SELF_COLLISION, physicsClientId=cl)
-    for j in range(n):  # free joints: walls move only under contact forces, the pendulum under gravity
+    for j in range(n):  # free joints: the wall moves only under contact forces, the pendulum under gravity
         p.setJointMotorControl2(b, j, p.VELOCITY_CONTROL, force=0.0, physicsClientId=cl)
-    for w in (WALL_L, WALL_R):
-        p.changeDynamics(b, w, jointLowerLimit=0.0, jointUpperLimit=q_max, physicsClientId=cl)
-        p.changeDynamics(b, w, lateralFriction=obj.material.friction, physicsClientId=cl)
-    p.changeDynamics(b, -1, lateralFriction=obj.material.friction, physicsClientId=cl)
+    # limits in their own call: pybullet drops joint limits passed together with damping arguments
+    p.changeDynamics(b, WALL, jointLowerLimit=0.0, jointUpperLimit=q_max, physicsClientId=cl)
+    for j in (-1, WALL, RIGID_SIDE):
+        p.changeDynamics(b, j, lateralFriction=obj.material.friction, physicsClientId=cl)
     # pybullet's default filter mode ORs the group/mask tests, so a private group would still collide with every
-    # default body (group 1, mask all); AND mode leaves default bodies unchanged and keeps plungers/stops internal
+    # default body (group 1, mask all); AND mode leaves default bodies unchanged and keeps plunger/stop internal
     p.setPhysicsEngineParameter(collisionFilterMode=0, physicsClientId=cl)
-    for j in (PLUNGER_L, STOP_L, PLUNGER_R, STOP_R):
+    for j in (PLUNGER, STOP):
         p.setCollisionFilterGroupMask(b, j, _INTERNAL_GROUP, _INTERNAL_GROUP, physicsClientId=cl)
         p.changeDynamics(b, j, lateralFriction=0.0, restitution=0.0, physicsClientId=cl)
-    keep = {(PLUNGER_L, STOP_L), (PLUNGER_R, STOP_R)}
     for i in range(-1, n):
         for j in range(i + 1, n):
-            if (i, j) not in keep:
+            if (i, j) != (PLUNGER, STOP):
                 p.setCollisionFilterPair(b, b, i, j, 0, physicsClientId=cl)
     if m1 > 0:
         for j, inertia in ((SLOSH_A, 1e-7), (SLOSH_B, 1e-6)):
-            p.changeDynamics(b, j, localInertiaDiagonal=(inertia, inertia, inertia), linearDamping=0.0,
-                             angularDamping=0.0, physicsClientId=cl)
+            p.changeDynamics(b, j, localInertiaDiagonal=(inertia, inertia, inertia), physicsClientId=cl)
         omega = math.sqrt(G_M_S2 / L)
         obj._slosh_c = 2 * zeta * omega * m1 * L * L
     obj.params.update({"slosh_mass_kg": m1, "slosh_length_m": L, "slosh_damping_ratio": zeta,
                        "liquid_mass_kg": liquid_kg})
     obj.body, obj.bodies, obj._offsets, obj.compliant = b, [b], [(0.0, 0.0, 0.0)], True
-    obj._damping = obj.wall_damping_n_s_m()
+    obj._damping = obj.damping_n_s_m()
+    obj._q_eps = float(P.get("stiffness_eps_m", 2e-4))
     obj._hook = obj.pre_step
     world.on_pre_step(obj.pre_step)
 

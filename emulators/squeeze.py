@@ -57,12 +57,13 @@ class SqueezeResult:
 def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *, seed: int = 0, instance: int = 0,
             gripper: str = "pr2", duration_s: float = 10.0, close_speed_m_s: float = 0.02,
             physics_hz: float = 1000.0, contact_threshold_n: float = 0.5, rest_speed_m_s: float = 0.001,
-            rest_hold_s: float = 0.1, sensors: int = 0, sensor_every: int = 1) -> SqueezeResult:
+            rest_hold_s: float = 0.1, sensors: int = 0, sensor_every: int = 1,
+            solver_iterations: int = 50) -> SqueezeResult:
     """Run one squeeze trial on a fresh world. ``sensors`` attaches that many taxel readers (a pad's per-taxel
     force computed every ``sensor_every`` steps, as a device emulator sampling at that rate would) — for the
     benchmark."""
     state = state or object_states(object_name)[0]
-    world = World(physics_hz=physics_hz, seed=seed)
+    world = World(physics_hz=physics_hz, seed=seed, solver_iterations=solver_iterations)
     try:
         scene = build_scene(world, {"gripper": gripper, "objects": [{"name": object_name, "state": state,
                                                                       "instance": instance}]})

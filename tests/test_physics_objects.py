@@ -73,17 +73,17 @@ def test_gas_spring_is_isothermal_and_liquid_makes_it_stiff() -> None:
         full = O.build_object(w, "water_bottle", "full_closed", position=(0.3, 0, 0))
         opened = O.build_object(w, "water_bottle", "empty_open", position=(0.6, 0, 0))
         prm = empty.params
-        q = 0.005
-        dv = prm["piston_area_m2"] * 2 * q
+        q = 0.01  # total compression
+        dv = prm["piston_area_m2"] * q
         v0 = prm["volume_m3"]
-        assert empty.pressure_gauge_pa(q, q) == pytest.approx(O.P_ATM_PA * v0 / (v0 - dv) - O.P_ATM_PA)
-        assert full.pressure_gauge_pa(q, q) > 20 * empty.pressure_gauge_pa(q, q)  # only headspace gas left
-        assert opened.pressure_gauge_pa(q, q) == 0.0
-        assert full.wall_force_n(0, q, q) > empty.wall_force_n(0, q, q) > opened.wall_force_n(0, q, q)
-        assert full.wall_damping_n_s_m() == empty.wall_damping_n_s_m()
+        assert empty.pressure_gauge_pa(q) == pytest.approx(O.P_ATM_PA * v0 / (v0 - dv) - O.P_ATM_PA)
+        assert full.pressure_gauge_pa(q) > 20 * empty.pressure_gauge_pa(q)  # only headspace gas left
+        assert opened.pressure_gauge_pa(q) == 0.0
+        assert full.squeeze_force_n(q) > empty.squeeze_force_n(q) > opened.squeeze_force_n(q)
+        assert full.damping_n_s_m() == empty.damping_n_s_m()
         fo = O.build_object(w, "water_bottle", "full_open", position=(0.9, 0, 0))
-        assert fo.wall_damping_n_s_m() > 100 * opened.wall_damping_n_s_m()  # liquid must flow out: viscous
-        assert fo.pressure_gauge_pa(q, q) > 0  # and rises in the neck
+        assert fo.damping_n_s_m() > 100 * opened.damping_n_s_m()  # liquid must flow out: viscous
+        assert fo.pressure_gauge_pa(q) > 0  # and rises in the neck
     finally:
         w.close()
 
@@ -92,7 +92,7 @@ def test_soda_can_closed_full_holds_its_co2_preload() -> None:
     w = World()
     try:
         can = O.build_object(w, "soda_can", "full_closed")
-        assert can.wall_force_n(0, 1e-4, 1e-4) > 100.0  # 2.4 bar on the swept area: the PR2's 100 N cannot dent it
+        assert can.squeeze_force_n(2e-4) > 100.0  # 2.4 bar on the swept area: the PR2's 100 N cannot dent it
     finally:
         w.close()
 

@@ -12,7 +12,7 @@ from touchstack.apps.cli import main
 from touchstack.emulators.squeeze import squeeze
 
 STATES = ("full_closed", "full_open", "empty_closed", "empty_open")
-DURATION_S = 6.0  # every state is at rest by ~4 s at 20 N
+DURATION_S = 10.0  # the 10 s trial of the issue; open/full creeps longest (rest after 4-7 s at 20 N)
 
 
 @pytest.fixture(scope="module")
