@@ -30,7 +30,8 @@ def test_rig_node_record_mcap_reproduces_the_recording(tmp_path: Path) -> None:
     out = tmp_path / "biotac.mcap"
     ep = free_endpoint()
     procs = [subprocess.Popen(cli("emulate", "biotac-gripper", "--fast", "--ports-json", str(ports),
-                                  "--status-every", "0", "--set", f"biotac.source={replay_spec(OBJ, TRIAL)}"),
+                                  "--status-every", "0", "--set", f"biotac.source={replay_spec(OBJ, TRIAL)}",
+                                  "--set", "scene.objects=[]"),
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)]
     try:
         deadline = time.monotonic() + 60
@@ -48,7 +49,7 @@ def test_rig_node_record_mcap_reproduces_the_recording(tmp_path: Path) -> None:
                 break
         else:
             raise AssertionError("touchstack serve exited before serving")
-        r = subprocess.run(cli("record", "touchstack/**", "--out", str(out), "--duration", "4", "--connect", ep,
+        r = subprocess.run(cli("record", "touchstack/**", "--out", str(out), "--duration", "3", "--connect", ep,
                                "--no-multicast"), capture_output=True, text=True, timeout=120)
         assert r.returncode == 0, r.stderr
     finally:

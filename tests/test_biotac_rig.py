@@ -21,7 +21,9 @@ OBJ, TRIAL = "metal_bar", "metal_bar_pdc200_1cm_04"  # the shortest full trial o
 
 @pytest.fixture(scope="module")
 def rig() -> Iterator[Rig]:
-    with Rig("biotac-gripper", speed=None, seed=1, sets=[f"biotac.source={replay_spec(OBJ, TRIAL)}"]) as r:
+    # replay needs no objects in the scene: an empty one steps faster, so the --fast clock runs faster
+    sets = [f"biotac.source={replay_spec(OBJ, TRIAL)}", "scene.objects=[]"]
+    with Rig("biotac-gripper", speed=None, seed=1, sets=sets) as r:
         yield r
 
 
