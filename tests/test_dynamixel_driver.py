@@ -229,3 +229,24 @@ def test_late_replies_of_a_timed_out_read_are_not_taken_for_the_next(rig: Rig, b
         assert bus.health.snapshot()["protocol_errors"] - before >= 5
     finally:
         rig.world.remove_hook(inject)
+
+
+def test_gripper_velocity_and_effort_commands() -> None:
+    with Rig(_spec(2.0, 1_000_000, [1], "dxl-grip2"), seed=7, speed=1.0) as r:
+        opts = DynamixelGripperOptions(protocol=2.0, baud=1_000_000, jaw_id=1, open_position_rad=0.0,
+                                       closed_position_rad=1.0, max_opening_m=0.08, max_velocity_m_s=0.05,
+                                       effort_lever_m=0.05, max_effort_n=40.0)
+        with DynamixelGripper(r.port("dxl"), opts) as g:
+            g.command_velocity(-0.02)  # close at 2 cm/s = 0.25 rad/s of servo
+            r.wait_until(r.time_s + 0.5, timeout_s=30)
+            st = g.read_frame()
+            assert st.velocity_m_s == pytest.approx(-0.02, abs=0.004)
+            g.stop_motion()
+            r.wait_until(r.time_s + 0.2, timeout_s=30)
+            assert abs(g.read_frame().velocity_m_s) < 0.002
+            g.command_effort(20.0)  # 20 N × 5 cm = 1 Nm = 40 % of the MX-28's 2.5 Nm: Goal PWM 354
+            assert g.bus.read(1, "goal_pwm") == round(0.4 * 885)
+            with pytest.raises(SafetyLimitError):
+                g.command_velocity(0.2)
+            with pytest.raises(SafetyLimitError):
+                g.command_effort(50.0)

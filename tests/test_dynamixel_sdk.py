@@ -203,3 +203,21 @@ def test_bad_crc_is_answered_with_crc_error(sdk2: tuple[PortHandler, Any]) -> No
         got = [p for p in dec.feed(ph.readPort(64)) if isinstance(p, c.Packet)]
         time.sleep(0.001)
     assert got and got[0].id == 2 and (got[0].error or 0) & 0x7F == c.Error2.CRC and got[0].params == b""
+
+
+def test_fast_sync_read_on_x_series(tmp_path: Path) -> None:
+    """FAST_SYNC_READ (0x8A): X-series firmware answers all servos in one packet; the SDK parses it."""
+    rig_file = write_rig(tmp_path / "xm.toml", "dxl-sdk-xm",
+                         {"dxl": {"emulator": "dynamixel-bus", "protocol": 2.0, "baud": 1_000_000, "ids": [1, 2, 3],
+                                  "model": "XM430-W350"}})
+    with RigProcess(rig_file, seed=2) as rig:
+        ph = PortHandler(rig.port("dxl"))
+        assert ph.openPort() and ph.setBaudRate(1_000_000)
+        pk = _Retrying(PacketHandler(2.0))
+        assert _ok(pk.ping(ph, 2)) == 1020
+        gr = GroupSyncRead(ph, PacketHandler(2.0), 0, 2)  # Model Number of each
+        for i in (1, 2, 3):
+            assert gr.addParam(i)
+        assert any(gr.fastSyncRead() == COMM_SUCCESS for _ in range(10))
+        assert [gr.getData(i, 0, 2) for i in (1, 2, 3)] == [1020, 1020, 1020]
+        ph.closePort()
