@@ -162,3 +162,20 @@ def test_three_sensors_on_one_adapter(monkeypatch: pytest.MonkeyPatch) -> None:
     assert [abs(f.raw_pdc - r) < 5 for f, r in zip(last, (860, 800, 855))] == [True] * 3
     assert dev.stats.missing_samples == 0
     dev.close()
+
+
+def test_alternative_sequences(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The SP sequence on a (non-SP) BioTac: E20-E24 answer 'channel not recognised', marked missing and named;
+    the pressure-only sequence runs at ~733 frames/s with no electrodes sampled."""
+    dev, _ = open_driver(monkeypatch, BioTacOptions(sequence="sp_default"))
+    f = dev.read_frames()[0]
+    assert f.raw_electrodes.shape == (24,) and list(f.raw_electrodes[19:]) == [-1] * 5
+    assert (f.raw_electrodes[:19] > 0).all() and f.missing == 5
+    assert dev.stats.error_words == {"channel not recognised": 10}
+    dev.close()
+    dev, _ = open_driver(monkeypatch, BioTacOptions(sequence="pressure"))
+    assert dev.frame_rate_hz == pytest.approx(4400 / 6)
+    f = dev.read_frames()[0]
+    assert f.raw_pac.shape == (3,) and (f.raw_electrodes == -1).all() and np.isnan(f.electrodes_ohm).all()
+    assert f.raw_pdc > 0 and f.missing == 0  # not sampled is not missing
+    dev.close()
