@@ -250,3 +250,17 @@ def test_gripper_velocity_and_effort_commands() -> None:
                 g.command_velocity(0.2)
             with pytest.raises(SafetyLimitError):
                 g.command_effort(50.0)
+
+
+def test_unplug_raises_disconnected_and_replug_reconnects() -> None:
+    from touchstack.drivers.errors import DisconnectedError
+
+    with Rig(_spec(2.0, 1_000_000, [1], "dxl-unplug"), seed=8, speed=1.0) as r:
+        with DynamixelBus(r.port("dxl"), DynamixelOptions(protocol=2.0, baud=1_000_000, ids=(1,))) as b:
+            assert b.ping(1) == 30
+            r.faults.unplug("dxl")
+            with pytest.raises(DisconnectedError, match="gone"):
+                b.ping(1)
+            r.faults.replug("dxl")
+            assert b.ping(1) == 30
+            assert b.health.snapshot()["reconnects"] == 1

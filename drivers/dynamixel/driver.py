@@ -44,6 +44,13 @@ from .tables import ControlTable, Item, table_for, table_for_model
 
 log = logging.getLogger(__name__)
 
+try:  # what a vanished serial port raises: OSError, pyserial's SerialException (an OSError), termios.error
+    import termios
+
+    _PORT_ERRORS: tuple[type[BaseException], ...] = (OSError, termios.error)
+except ImportError:  # pragma: no cover - not POSIX
+    _PORT_ERRORS = (OSError,)
+
 #: contiguous blocks read for a state frame, per protocol: (first role, last role) spans
 _STATE_SPAN = {1: ("present_position", "realtime_tick"), 2: ("realtime_tick", "present_position")}
 
@@ -189,9 +196,27 @@ class DynamixelBus(ServoBus[DynamixelOptions]):
         try:
             self._ser.reset_input_buffer()
             self._ser.write(packet)
-        except OSError as e:
-            raise DisconnectedError(f"{self.name}: writing to {self.port} failed: {e}") from e
+        except _PORT_ERRORS as e:
+            # the adapter went away (unplugged, or the rig's pty was recreated): reopen once, then give up
+            self._reopen(e)
+            try:
+                self._ser.reset_input_buffer()
+                self._ser.write(packet)
+            except _PORT_ERRORS as e2:
+                raise DisconnectedError(f"{self.name}: writing to {self.port} failed: {e2}") from e2
         self._dec.reset()
+
+    def _reopen(self, cause: BaseException) -> None:
+        try:
+            self._ser.close()
+        except _PORT_ERRORS:
+            pass
+        try:
+            self._ser = open_serial(self.port, self.options.baud, timeout_s=0.0)
+        except DisconnectedError as e:
+            raise DisconnectedError(f"{self.name}: {self.port} is gone ({cause}); reopening failed: {e}") from e
+        self.health.count("reconnects")
+        log.warning("%s: reopened %s after %s", self.name, self.port, cause)
 
     def _collect(self, want: Sequence[int], reply_bytes: int, tx_bytes: int,
                  reply_params: int | Mapping[int, int] | None = None) -> dict[int, c.Packet]:
@@ -208,7 +233,7 @@ class DynamixelBus(ServoBus[DynamixelOptions]):
             try:
                 n = self._ser.in_waiting
                 data = self._ser.read(n) if n else b""
-            except OSError as e:
+            except _PORT_ERRORS as e:
                 raise DisconnectedError(f"{self.name}: reading from {self.port} failed: {e}") from e
             if not data:
                 time.sleep(min(0.0005, max(0.0, deadline - now)))
