@@ -115,3 +115,18 @@ def test_emulator_pipeline_and_nack(rig: Rig) -> None:
         assert f.volts[0] == pytest.approx(0.0, abs=1e-3)  # input 14 is unconnected: COM, 0 V at the ADC
         assert f.volts[1] == pytest.approx(2.5, abs=0.02)
     assert emu.counts["nacks"] > n0 and rig.time_s > t
+
+
+def test_over_range_code_reads_nan_and_is_counted() -> None:
+    # a board without enough division: the sensor's 4.5-5 V rail exceeds +VREF/2 at the ADC
+    spec = {"name": "adc-or", "physics_hz": 1000,
+            "devices": {"adc": {"emulator": "ltc2499-hsc", "source": "none", "divider": 0.5}}}
+    with Rig(spec, seed=4, speed=1.0) as r:
+        with Ltc2499Hsc(r.port("adc"), Ltc2499Options(channels=(0, 1), speed=2, divider=0.5)) as adc:
+            assert np.abs(adc.read_frame().pressure_pa).max() < 30  # nothing on the bubbles: ~0 Pa
+            r.faults.drift("adc", offset=20000.0)  # +200 mbar: beyond the sensor's span
+            adc.read_frame()  # the pipeline still holds one conversion from before
+            f = adc.read_frame()
+            assert np.isnan(f.pressure_pa).all()
+            assert (f.raw >= (1 << 24)).all()  # the over-range code
+            assert adc.health.snapshot()["device_errors"] >= 2
