@@ -246,6 +246,8 @@ def test_gripper_velocity_and_effort_commands() -> None:
             assert abs(g.read_frame().velocity_m_s) < 0.002
             g.command_effort(20.0)  # 20 N × 5 cm = 1 Nm = 40 % of the MX-28's 2.5 Nm: Goal PWM 354
             assert g.bus.read(1, "goal_pwm") == round(0.4 * 885)
+            g.set_effort_limit(10.0)
+            assert g.bus.read(1, "goal_pwm") == round(0.2 * 885)
             with pytest.raises(SafetyLimitError):
                 g.command_velocity(0.2)
             with pytest.raises(SafetyLimitError):

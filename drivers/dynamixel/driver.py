@@ -694,11 +694,18 @@ class DynamixelGripper(Gripper[DynamixelGripperOptions]):
         target = self.limits.max_position_m if velocity_m_s > 0 else self.limits.min_position_m
         self.bus.set_goal_position_rad(jid, self._angle(target))
 
-    def command_effort(self, effort_n: float) -> None:
+    def set_effort_limit(self, effort_n: float) -> None:
+        """Cap the servo's torque (Torque Limit / Goal PWM / Goal Current) at ``effort_n`` of grip force for every
+        following move; nothing moves."""
         self.check_effort(effort_n)
         torque_nm = effort_n * self.options.effort_lever_m
         frac = min(1.0, torque_nm / self.bus.table(self.options.jaw_id).stall_torque_nm)
         self.bus.set_torque_limit_fraction(self.options.jaw_id, frac)
+
+    def command_effort(self, effort_n: float) -> None:
+        """Close with at most ``effort_n``: the torque cap, then a goal at fully closed (the servo stalls on the
+        item at the cap)."""
+        self.set_effort_limit(effort_n)
         self.bus.set_goal_position_rad(self.options.jaw_id, self._angle(0.0))
 
     def stop_motion(self) -> None:
