@@ -66,12 +66,12 @@ class Runner:
     trials: list[Trial] = field(default_factory=list)
     bar: Any = None
 
-    def trial(self, obj: str, state: str, instance: int, cfg: TrialConfig) -> Trial:
+    def trial(self, obj: str, state: str, instance: int, cfg: TrialConfig, yaw_rad: float | None = None) -> Trial:
         # open before the object goes in; then a fresh placement: re-placed and turned at random, as the seed
         # rotated its containers between trials
         open_fully(self.client, self.profile.open_m)
         self.lab.scene("place", object=obj, state=state, instance=instance,
-                       yaw_rad=float(self.rng.uniform(0, 2 * np.pi)))
+                       yaw_rad=float(self.rng.uniform(0, 2 * np.pi)) if yaw_rad is None else yaw_rad)
         out = run_trial(self.client, cfg, self.profile.open_m)
         t = Trial(obj, state, instance, cfg.force_n, out)
         self.trials.append(t)
@@ -142,7 +142,8 @@ def run(args: argparse.Namespace) -> int:
         try:
             base = TrialConfig(force_n=20.0)
             # impact on a rigid block: hybrid vs pure force (Fig. 7 vs Fig. 6)
-            impact = {name: [runner.trial("rigid_block", "", 0, TrialConfig(controller=name, force_n=20.0))
+            # the block square to the fingers, as in the seed's Fig. 6/7
+            impact = {name: [runner.trial("rigid_block", "", 0, TrialConfig(controller=name, force_n=20.0), 0.0)
                              for _ in range(impact_trials)] for name in ("hybrid", "force")}
             sets_trials: list[dict[str, list[Trial]]] = []
             for k in range(sets):

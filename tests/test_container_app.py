@@ -23,9 +23,10 @@ def lab_client():  # type: ignore[no-untyped-def]
         client.close()
 
 
-def _grasp(lab, client, prof, obj: str, state: str, cfg: TrialConfig):  # type: ignore[no-untyped-def]
+def _grasp(lab, client, prof, obj: str, state: str, cfg: TrialConfig,  # type: ignore[no-untyped-def]
+           yaw_rad: float = 0.0):
     open_fully(client, prof.open_m)
-    lab.scene("place", object=obj, state=state, instance=0, yaw_rad=0.3)
+    lab.scene("place", object=obj, state=state, instance=0, yaw_rad=yaw_rad)
     return run_trial(client, cfg, prof.open_m)
 
 
@@ -43,7 +44,7 @@ def test_switching_controller_limits_impact_force(lab_client) -> None:  # type: 
 
 def test_container_trial_gives_the_six_features(lab_client) -> None:  # type: ignore[no-untyped-def]
     lab, client, prof = lab_client
-    out = _grasp(lab, client, prof, "water_bottle", "empty_open", TrialConfig(force_n=20.0))
+    out = _grasp(lab, client, prof, "water_bottle", "empty_open", TrialConfig(force_n=20.0), yaw_rad=0.7)
     assert out.features is not None, out.error
     f = out.features
     assert 0.05 < f.p_first_m < 0.08  # a 65 mm bottle
