@@ -55,6 +55,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--out", type=Path, help="also save the trained models here (a `touchstack adjectives` model dir)")
     args = ap.parse_args()
 
     from touchstack.perception import adjectives as ad
@@ -68,6 +69,10 @@ def main() -> int:
     wall = time.perf_counter() - t0
     cpu_main = resource.getrusage(resource.RUSAGE_SELF).ru_utime - cpu0
     base_after = baseline_fit_s(data)
+    if args.out:
+        ad.save_models(args.out, {a: models[a] for a in data}, meta={
+            "features": str(DATA), "features_sha256": ad.file_digest(DATA), "train_wall_s": wall,
+            "config": {"n_splits": ad.TrainConfig().n_splits, "seed": ad.TrainConfig().seed}})
     base = statistics.mean([base_before, base_after])
     res = {
         "machine_start": start_machine, "machine_end": machine(), "jobs": args.jobs,

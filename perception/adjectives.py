@@ -169,12 +169,12 @@ class Scaler:
 @dataclass(frozen=True)
 class TrainConfig:
     """Grids and CV settings. Defaults: C over 1e-3..10 in half decades, a over 0..1 in quarters (plus the combined
-    point), decision thresholds in SVM margin units, 8 seed-rule validation splits (9 x 6 x 8 = 432 SVM fits per
+    point), decision thresholds -1.5..2 in SVM margin units (free: no extra fits), 8 seed-rule validation splits (9 x 6 x 8 = 432 SVM fits per
     adjective, which keeps a full training run within a few minutes on 2 cores)."""
 
     c_grid: tuple[float, ...] = tuple(float(c) for c in np.logspace(-3, 1, 9))
     a_grid: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
-    thresholds: tuple[float, ...] = tuple(float(t) for t in np.round(np.linspace(-1.5, 1.0, 26), 3))
+    thresholds: tuple[float, ...] = tuple(float(t) for t in np.round(np.linspace(-1.5, 2.0, 36), 3))
     n_splits: int = 8
     seed: int = 0
     log_static: bool = True
@@ -259,8 +259,8 @@ def train_adjective(name: str, data: AdjectiveData, cfg: TrainConfig = TrainConf
     ps, pd = s.shape[1], d.shape[1]
     ks, kd = s @ s.T / ps, d @ d.T / pd
     rng = np.random.default_rng([cfg.seed, int.from_bytes(name.encode()[:8].ljust(8, b"\0"), "little")])
-    folds = [seed_split(y, data.object_ids, rng) for _ in range(cfg.n_splits)]
-    folds = [(np.flatnonzero(tr), np.flatnonzero(te)) for tr, te in folds]
+    masks = [seed_split(y, data.object_ids, rng) for _ in range(cfg.n_splits)]
+    folds = [(np.flatnonzero(tr), np.flatnonzero(te)) for tr, te in masks]
     thr = np.asarray(cfg.thresholds, float)
     grid_a = sorted({a for k in kinds for a in a_values(k, cfg, ps, pd)})
     # mean validation F1 for each (a, C, threshold)

@@ -124,3 +124,35 @@ def classify_objects(trials: Sequence[RawTrial], folds: int = 5, seed: int = 0,
             "accuracy": float(np.mean(pred == y)), "confusion": conf.tolist(), "folds": folds, "hold_out": hold_out,
             "phases": list(RAW_PHASES), "n_features": n_feat,
             "trials": [t.trial for t in trials], "predicted": [labels[p] for p in pred]}
+
+
+#: a small (h, m, s) grid for the five-object check (the seed's Table 6 grid is sized for 60 objects)
+RAW_HMM_GRID: dict[str, tuple[int, ...]] = {"h": (3, 6), "m": (20,), "s": (5, 10)}
+
+
+def classify_objects_dynamic(trials: Sequence[RawTrial], folds: int = 5, seed: int = 0,
+                             grid: dict[str, tuple[int, ...]] | None = None) -> dict:
+    """The same check with §5.2's dynamic features: per training fold, one set of HMMs per object (its trials are the
+    positives; 2 EPs x 4 sensors), and a held-out trial goes to the object whose HMMs give it the highest summed
+    log-likelihood. Stratified k-fold over trials."""
+    from sklearn.model_selection import StratifiedKFold
+
+    from .haptic_dynamic import DynamicFeatureModel
+
+    labels = sorted({t.object_name for t in trials})
+    y = np.array([labels.index(t.object_name) for t in trials])
+    pred = np.full(len(y), -1)
+    for tr, te in StratifiedKFold(folds, shuffle=True, random_state=seed).split(np.zeros(len(y)), y):
+        model = DynamicFeatureModel(RAW_PHASES, grid=dict(grid or RAW_HMM_GRID), seed=seed)
+        # each trial is its own group: the HMM CV holds out whole trials (there is one object per class)
+        model.fit([trials[i].recording for i in tr], [trials[i].segments for i in tr],
+                  {o: (y[tr] == k).astype(int) for k, o in enumerate(labels)}, object_ids=np.arange(len(tr)))
+        test_rec, test_seg = [trials[i].recording for i in te], [trials[i].segments for i in te]
+        ll = np.stack([model.transform(o, test_rec, test_seg).sum(axis=1) for o in labels], axis=1)
+        pred[te] = np.argmax(ll, axis=1)
+    conf = np.zeros((len(labels), len(labels)), dtype=int)
+    np.add.at(conf, (y, pred), 1)
+    return {"labels": labels, "n_trials": int(len(y)), "n_correct": int(np.sum(pred == y)),
+            "accuracy": float(np.mean(pred == y)), "confusion": conf.tolist(), "folds": folds, "hold_out": "trial",
+            "phases": list(RAW_PHASES), "features": "dynamic (HMM log-likelihoods)",
+            "trials": [t.trial for t in trials], "predicted": [labels[p] for p in pred]}

@@ -182,7 +182,7 @@ class DynamicFeatureModel:
                     for (m, s), sym in symbols.items():
                         for h in self.grid["h"]:
                             hmm = fit_hmm([sym[i] for i in pos[tr]], h, s, self.seed)
-                            ll = np.mean([sequence_loglik(hmm, sym[i]) for i in pos[held]])
+                            ll = float(np.mean([sequence_loglik(hmm, sym[i]) for i in pos[held]]))
                             gain = ll / m + math.log(s)
                             if best is None or gain > best[0]:
                                 best = (gain, (h, m, s))

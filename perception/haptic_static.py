@@ -199,7 +199,7 @@ def energy_spectral_density(x: Array, sample_rate_hz: float) -> tuple[Array, Arr
     esd = np.abs(spec) ** 2  # counts^2 s^2 = counts^2 s / Hz
     if n > 1:  # double the bins that stand for both +f and -f
         esd[1:(n + 1) // 2 if n % 2 else n // 2] *= 2.0
-    return np.fft.rfftfreq(n, dt), esd
+    return np.asarray(np.fft.rfftfreq(n, dt), float), np.asarray(esd, float)
 
 
 def pac_features(pac: Array, frame_rate_hz: float = FRAME_RATE_HZ) -> tuple[float, float, float, float, float]:

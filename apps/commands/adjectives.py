@@ -53,6 +53,8 @@ def register(sub: Any) -> None:
     r.add_argument("--hold-out", choices=("trial", "setpoint"), default="trial",
                    help="hold out trials (stratified k-fold) or a whole PDC set point (leave one of 100/150/200 out)")
     r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--dynamic", action="store_true",
+                   help="classify with the HMM (dynamic) features instead of the static ones (slower)")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_raw_check)
 
@@ -203,14 +205,20 @@ def cmd_raw_check(args: argparse.Namespace) -> int:
 
     try:
         trials = bo.load_biotac_penn(args.data)
-        res = bo.classify_objects(trials, folds=args.folds, seed=args.seed, hold_out=args.hold_out)
+        if args.dynamic:
+            if args.hold_out != "trial":
+                raise ValueError("--dynamic supports --hold-out trial only")
+            res = bo.classify_objects_dynamic(trials, folds=args.folds, seed=args.seed)
+        else:
+            res = bo.classify_objects(trials, folds=args.folds, seed=args.seed, hold_out=args.hold_out)
     except (OSError, ValueError) as e:
         return _fail("raw-check", e)
     if args.json:
         print(json.dumps(res, indent=1))
         return 0
     labels = res["labels"]
-    print(f"{res['n_trials']} trials of {len(labels)} objects from {args.data}; {res['n_features']} static features "
+    feats = res["features"] if "features" in res else f"{res['n_features']} static features"
+    print(f"{res['n_trials']} trials of {len(labels)} objects from {args.data}; {feats} "
           f"({', '.join(res['phases'])}); "
           + (f"{res['folds']}-fold CV over trials, stratified by object" if res["hold_out"] == "trial"
              else f"leave one PDC set point out ({res['folds']} folds)"))
