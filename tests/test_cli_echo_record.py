@@ -95,10 +95,17 @@ def test_record_mcap_readable_without_touchstack(tmp_path: Path) -> None:
     assert [row[3] for row in rows] == pytest.approx([0.5 * q for q in seqs])
 
 
-def test_help_everywhere() -> None:
+def test_help_everywhere(capsys: pytest.CaptureFixture[str]) -> None:
+    from touchstack.apps.cli import build_parser
+
+    parser = build_parser()
     for cmd in ("serve", "echo", "info", "record"):
-        r = touchstack(cmd, "--help")
-        assert r.returncode == 0 and "--no-multicast" in r.stdout and "--connect" in r.stdout, cmd
+        with pytest.raises(SystemExit) as e:
+            parser.parse_args([cmd, "--help"])
+        out = capsys.readouterr().out
+        assert e.value.code == 0 and "--no-multicast" in out and "--connect" in out and "--listen" in out, cmd
+    r = touchstack("echo", "--help")  # and through the real entry point once
+    assert r.returncode == 0 and "--once" in r.stdout and "--count N" in r.stdout
 
 
 def test_record_until_sigterm_leaves_a_complete_file(tmp_path: Path) -> None:
