@@ -107,7 +107,7 @@ class Ltc2499Options:
     gain: tuple[float, ...] = ()  # per-channel calibration gain (empty: 1.0)
     offset_pa: tuple[float, ...] = ()  # per-channel zero offset subtracted (tare() sets it)
     nack_retry_s: float = 0.005
-    deadline_s: float = 0.5  # per conversion; the slowest is 164 ms
+    deadline_s: float = 1.0  # per conversion (the slowest takes 164 ms): a chip still NACKing after this is stuck
     link_timeout_s: float = 1.0
 
     def validate(self) -> None:
