@@ -142,8 +142,9 @@ class SensorSlave:
     _last_data: bytes | None = None
     _prop: bytearray | None = None  # property answer being clocked out
 
-    def silent(self, t_s: float) -> bool:
-        return self.silent_after_s is not None and t_s >= self.silent_after_s
+    def power_cycle(self) -> None:
+        self._out, self._pending, self._prop, self._last_data = b"\x01\x01", None, None, None
+        self._last_word_end_s = -1.0
 
     def shift(self, mosi: bytes, t_s: float, byte_s: float) -> bytes:
         """This sensor is selected for ``mosi`` starting at ``t_s``; returns what it drives on MISO."""
@@ -327,7 +328,8 @@ class BioTacEmulator(DeviceEmulator):
         slaves: list[SensorSlave | None] = []
         fault_seed = int(ctx.rng.integers(2**31))
         for k in range(n):
-            props = sensor_properties(str(serials[k]), str(o.get("firmware", "0211")), str(o.get("flex", "10")),
+            serial = serials[k] if k < len(serials) else DEFAULT_SERIALS[k]
+            props = sensor_properties(str(serial), str(o.get("firmware", "0211")), str(o.get("flex", "10")),
                                       int(o.get("cpu_khz", 40000)), seq)
             slaves.append(SensorSlave(
                 k, props, self.source, channels, np.random.default_rng([fault_seed, 7, k]),
@@ -342,6 +344,12 @@ class BioTacEmulator(DeviceEmulator):
 
     def port_options(self) -> dict[str, Any]:
         return {"bit_rate_hz": self.bit_rate_hz}
+
+    def unplugged(self) -> None:
+        """Power cut: conversions in progress and property answers are lost (the replay's place is kept)."""
+        for s in self.bus.slaves:
+            if s is not None:
+                s.power_cycle()
 
     def step(self, t_s: float) -> None:
         self.source.step(t_s)

@@ -10,6 +10,7 @@ import pytest
 
 from touchstack.drivers.biotac import codec as bt
 from touchstack.drivers.biotac.driver import BioTac, BioTacOptions
+from touchstack.drivers.errors import DisconnectedError
 from touchstack.drivers.registry import open_device
 from touchstack.emulators.rig import Rig
 
@@ -80,3 +81,15 @@ def test_corrupted_commands_are_answered_with_error_words(rig: Rig, rec: dict[st
         pdc = np.array([f[0].raw_pdc for f in frames])
         ok = pdc[pdc >= 0]
         assert ok.size > 300 and ok.min() >= rec["finger_0__pdc"].min() and ok.max() <= rec["finger_0__pdc"].max()
+
+
+def test_unplug_is_a_clear_error_and_replug_resumes(rig: Rig) -> None:
+    with BioTac(rig.port("biotac"), BioTacOptions()) as dev:
+        for _ in range(5):
+            dev.read_frames()
+        rig.faults.unplug("biotac")
+        with pytest.raises(DisconnectedError, match="unplugged"):
+            dev.read_frames()
+        rig.faults.replug("biotac")
+        frames = dev.read_frames()  # the link reconnects on the next batch
+        assert frames[0].seq == 5 and frames[0].missing == 0
