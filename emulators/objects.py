@@ -247,10 +247,6 @@ class ObjectInstance:
         if abs(k - self._k_set) > 1e-3 * k:
             p.changeDynamics(self.body, STOP, contactStiffness=k, contactDamping=self._damping, physicsClientId=cl)
             self._k_set = k
-        if self._slosh_c > 0:
-            v = [st[1] for st in p.getJointStates(self.body, [SLOSH_A, SLOSH_B], physicsClientId=cl)]
-            p.setJointMotorControlArray(self.body, [SLOSH_A, SLOSH_B], p.TORQUE_CONTROL,
-                                        forces=[-self._slosh_c * v[0], -self._slosh_c * v[1]], physicsClientId=cl)
 
     _slosh_c: float = 0.0
     _damping: float = 1.0
@@ -365,10 +361,9 @@ def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
     m_wall = float(P.get("wall_mass_kg", 0.01))
     # core: the object's body minus the squeezable band (stands on the floor; fingers never reach it)
     c_half = max(half_w - q_max / 2 - 0.002, 0.003)
-    if shape == "sphere":
-        core = _shape(cl, "sphere", {"radius": c_half})
-    else:  # a box core: box–plane contact is far cheaper than cylinder–plane
-        core = _shape(cl, "box", {"hx": c_half, "hy": dims.get("hy", half_w * 0.7), "hz": height / 2})
+    # a box core, narrow along the squeeze axis but full height so it stands the object on the floor (and box–plane
+    # contact is far cheaper than cylinder–plane); a sphere thus rests on a small flat instead of rolling away
+    core = _shape(cl, "box", {"hx": c_half, "hy": dims.get("hy", half_w * 0.7), "hz": height / 2})
     vis = _shape(cl, shape, dims, collision=False)
     band = float(P.get("wall_height_m", height * 0.6))
     z_band = float(P.get("wall_center_m", height / 2)) - height / 2
@@ -439,7 +434,9 @@ def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
         for j, inertia in ((SLOSH_A, 1e-7), (SLOSH_B, 1e-6)):
             p.changeDynamics(b, j, localInertiaDiagonal=(inertia, inertia, inertia), physicsClientId=cl)
         omega = math.sqrt(G_M_S2 / L)
-        obj._slosh_c = 2 * zeta * omega * m1 * L * L
+        obj._slosh_c = 2 * zeta * omega * m1 * L * L  # N·m·s: ζ of the Stokes layer on the pendulum's swing
+        for j in (SLOSH_A, SLOSH_B):  # pybullet joint damping (tiny ζ, so its explicit update is stable)
+            p.changeDynamics(b, j, jointDamping=obj._slosh_c, physicsClientId=cl)
     obj.params.update({"slosh_mass_kg": m1, "slosh_length_m": L, "slosh_damping_ratio": zeta,
                        "liquid_mass_kg": liquid_kg})
     obj.body, obj.bodies, obj._offsets, obj.compliant = b, [b], [(0.0, 0.0, 0.0)], True
