@@ -96,7 +96,7 @@ def test_corrupted_lines_are_rejected_counted_and_survived(tmp_path: Any) -> Non
             assert all(0.0 <= f.position_m <= 0.11 for f in frames)
             # host → device corruption: the firmware answers ERR 4 (CHECKSUM), the driver resends
             rig.faults.corrupt("gripper", probability=0.05, count=3, direction="to_device")
-            for _ in range(10):
+            for _ in range(40):  # ~600 bytes to the device: 3 hits all but certain (expected 30)
                 assert g.request("VER").fields()["model"] == "TG2x7"
             assert rig.slots["gripper"].faults.counts.corrupted - before - hits == 3
             assert g.health.retries >= 1
