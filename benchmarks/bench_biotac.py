@@ -8,7 +8,12 @@ both fingers is compared with the npz. Ratios, each against a baseline of the sa
 * link fps ÷ 100 frames/s — the real sensor's rate (44 slots at 4400 slots/s): how much faster than real time a
   recorded trial can be replayed and decoded;
 * link fps ÷ in-process fps — the same emulator and driver with no socket and no rig (batches handed straight to
-  ``on_spi``), measured here on the same trial: what the link and the rig's step loop cost.
+  ``on_spi``), measured here on the same trial: what the link and the rig's step loop cost. Over the link a batch is
+  answered after its wire time in simulated time (10 ms per frame), so link fps / 100 is at most the rig's real-time
+  factor in --fast mode: the physics step rate bounds it. Rig and driver run in two processes, so on a multi-core
+  machine the link can beat the single-process baseline.
+
+Also the physics source's fps on the default rig (gripper and three objects in the world).
 
 Frames are per sensor pair (one sample frame of both BioTacs). ``frames_per_batch`` 1 (the Penn ROS node: 10 ms
 batches) and 5 (SynTouch's example: 50 ms) are both measured.
@@ -103,25 +108,48 @@ def in_process_fps(obj: str, trial: str, rec: dict[str, np.ndarray], fpb: int) -
     return fps
 
 
+def start_rig(tmp: str, *sets: str) -> tuple[subprocess.Popen[bytes], str]:
+    exe = Path(sys.executable).with_name("touchstack")
+    pj = Path(tmp) / "ports.json"
+    args = [str(exe), "emulate", "biotac-gripper", "--fast", "--ports-json", str(pj), "--status-every", "0"]
+    for s in sets:
+        args += ["--set", s]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    while not pj.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            raise SystemExit("touchstack emulate biotac-gripper did not start")
+        time.sleep(0.05)
+    time.sleep(0.2)
+    return proc, json.loads(pj.read_text())["biotac"]["port"]
+
+
+def physics_run(frames: int) -> float:
+    """fps of the default rig (physics source, gripper and objects in the scene), jaw open."""
+    from touchstack.drivers.biotac.driver import BioTac
+
+    with tempfile.TemporaryDirectory() as tmp:
+        proc, port = start_rig(tmp)
+        try:
+            with BioTac(port) as dev:
+                t0 = time.perf_counter()
+                for _ in range(frames):
+                    dev.read_frames()
+                return frames / (time.perf_counter() - t0)
+        finally:
+            proc.terminate()
+            proc.wait(timeout=10)
+
+
 def link_run(obj: str, trial: str, rec: dict[str, np.ndarray], fpb: int) -> dict[str, Any]:
-    """A fresh rig process replaying ``trial`` (so the replay starts at its first frame); the driver reads it all."""
+    """A fresh rig process replaying ``trial`` (so the replay starts at its first frame); the driver reads it all.
+    The scene's objects are left out: a replay does not touch them, and an emptier world steps faster."""
     from touchstack.drivers.biotac.driver import BioTac, BioTacOptions
 
-    exe = Path(sys.executable).with_name("touchstack")
     with tempfile.TemporaryDirectory() as tmp:
-        pj = Path(tmp) / "ports.json"
-        proc = subprocess.Popen([str(exe), "emulate", "biotac-gripper", "--fast", "--ports-json", str(pj),
-                                 "--status-every", "0", "--set",
-                                 f"biotac.source=replay:{DATA / (obj + '.npz')}:{trial}"],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        proc, port = start_rig(tmp, f"biotac.source=replay:{DATA / (obj + '.npz')}:{trial}", "scene.objects=[]")
         try:
-            deadline = time.monotonic() + 60
-            while not pj.exists():
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    raise SystemExit("touchstack emulate biotac-gripper did not start")
-                time.sleep(0.05)
-            time.sleep(0.2)
-            port = json.loads(pj.read_text())["biotac"]["port"]
             with BioTac(port, BioTacOptions(frames_per_batch=fpb)) as dev:
                 fps, n, bad = read_trial(dev, rec)
                 return {"object": obj, "trial": trial, "frames_per_batch": fpb, "frames": n, "fps": fps,
@@ -151,6 +179,8 @@ def main() -> None:
                   f"link {r['fps']:7.1f} fps = {r['fps'] / REAL_FPS:5.2f}x real 100 fps = "
                   f"{r['fps'] / base:4.2f}x in-process ({base:7.1f} fps)", flush=True)
     ok = all(r["differing_values"] == 0 and r["missing"] == 0 for r in rows)
+    phys = physics_run(1000)
+    print(f"physics source (default rig, gripper + 3 objects): {phys:.1f} fps = {phys / REAL_FPS:.2f}x real")
     for fpb in (1, 5):
         sel = [r for r in rows if r["frames_per_batch"] == fpb]
         fps = np.array([r["fps"] for r in sel])
@@ -158,7 +188,7 @@ def main() -> None:
               f"{np.median(fps) / REAL_FPS:.2f}x the real sensor; min {fps.min():.1f}")
     print(f"every value of every trial reproduced exactly: {ok}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"machine": machine(), "rows": rows}, indent=1))
+        Path(args.json).write_text(json.dumps({"machine": machine(), "rows": rows, "physics_fps": phys}, indent=1))
     if not ok:
         raise SystemExit(1)
 
