@@ -30,7 +30,6 @@ def touchstack(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[s
 def served_camera(tmp_path: Path):  # type: ignore[no-untyped-def]
     rig = rig_dict(camera={"emulator": "realsense", "width": W, "height": H, "fps": 15})
     with Rig(rig, seed=7, speed=1.0, device_dir=tmp_path / "dev") as r:
-        # the rig's ports JSON names the camera socket://host:port; the driver takes realsense+tcp://host:port
         port = r.port("camera")
         cfg = tmp_path / "bench.toml"
         cfg.write_text(f'rig = "bench"\n[devices.camera]\ntype = "realsense-d435"\nport = "{port}"\n'
@@ -125,7 +124,7 @@ def test_node_survives_unplug_and_replug(tmp_path: Path) -> None:
     rig = rig_dict(camera={"emulator": "realsense", "width": 32, "height": 24, "fps": 15})
     with Rig(rig, seed=3, speed=1.0, device_dir=tmp_path) as r:
         cam = open_device({"type": "realsense-d435", "width": 32, "height": 24, "fps": 15,
-                           "port": r.port("camera").replace("socket://", "realsense+tcp://")}, name="camera")
+                           "port": r.port("camera")}, name="camera")
         session = bus.open_session(bus.BusConfig(listen=(free_endpoint(),), multicast_scouting=False))
         seqs: list[int] = []
         lock = threading.Lock()
