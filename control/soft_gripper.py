@@ -112,7 +112,8 @@ class SoftGripperController:
         p = self.params
         f = self._closing_sign * load
         self._window.append((t_s, f))
-        while self._window and self._window[0][0] < t_s - p.spike_window_s:
+        # keep one sample from before the window, so a rise between two sparse samples still counts
+        while len(self._window) > 2 and self._window[1][0] <= t_s - p.spike_window_s:
             self._window.popleft()
         if t_s - self._phase_start_s < p.ignore_after_start_s:
             return False

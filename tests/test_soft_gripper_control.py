@@ -110,3 +110,20 @@ def test_params_are_checked() -> None:
         SoftGripperParams(jaw_open_rad=1.0, jaw_closed_rad=1.0)
     with pytest.raises(ValueError):
         SoftGripperParams(close_velocity_rad_s=0.0)
+
+
+def test_spike_between_sparse_samples_is_still_seen() -> None:
+    # the host fell behind: 150 ms between samples, longer than the spike window
+    ctrl = SoftGripperController()
+    ctrl.grasp(0.0)
+    for t, x, f in [(0.2, 0.2, 0.03), (0.35, 0.35, 0.03), (0.5, 0.5, 0.03), (0.65, 0.52, 0.7)]:
+        cmd = ctrl.step(t, x, f)
+    assert cmd.event == "contact"
+
+
+def test_slow_drift_of_the_load_is_not_a_spike() -> None:
+    ctrl = SoftGripperController()
+    ctrl.grasp(0.0)
+    t = np.arange(0.0, 2.0, DT)
+    events = _run(ctrl, np.minimum(t, 2.8), 0.03 + 0.05 * t)  # friction rising 0.05/s as the linkage warms
+    assert "contact" not in [e for _, e in events]
