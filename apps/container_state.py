@@ -16,15 +16,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from tqdm import tqdm
 
-from touchstack.perception.decision_tree import Evaluation, cross_validate, holdout_evaluate
+if TYPE_CHECKING:  # the heavy modules (sklearn, zenoh) load when the app runs, not when the CLI starts
+    from touchstack.perception.decision_tree import Evaluation
 
-from .grasp_profiles import GripperProfile, load_profile
-from .grasp_trial import TrialConfig, TrialOutcome, open_fully, run_trial
-from .gripper_client import GripperClient
-from .lab import EmulatedLab
+    from .grasp_profiles import GripperProfile
+    from .grasp_trial import TrialConfig, TrialOutcome
+    from .gripper_client import GripperClient
+    from .lab import EmulatedLab
 
 CLASSES = ("juice_bottle_a", "juice_bottle_b", "soda_can", "water_bottle")
 SEED_NAMES = {"juice_bottle_a": "Odwalla", "juice_bottle_b": "Naked", "soda_can": "soda can",
@@ -48,7 +50,7 @@ class Trial:
     state: str
     instance: int
     force_n: float
-    outcome: TrialOutcome
+    outcome: "TrialOutcome"
 
     def row(self) -> dict[str, Any]:
         f = self.outcome.features
@@ -59,14 +61,16 @@ class Trial:
 
 @dataclass
 class Runner:
-    lab: EmulatedLab
-    client: GripperClient
-    profile: GripperProfile
+    lab: "EmulatedLab"
+    client: "GripperClient"
+    profile: "GripperProfile"
     rng: np.random.Generator
     trials: list[Trial] = field(default_factory=list)
     bar: Any = None
 
-    def trial(self, obj: str, state: str, instance: int, cfg: TrialConfig, yaw_rad: float | None = None) -> Trial:
+    def trial(self, obj: str, state: str, instance: int, cfg: "TrialConfig", yaw_rad: float | None = None) -> Trial:
+        from .grasp_trial import open_fully, run_trial
+
         # open before the object goes in; then a fresh placement: re-placed and turned at random, as the seed
         # rotated its containers between trials
         open_fully(self.client, self.profile.open_m)
@@ -105,6 +109,8 @@ def _matrix(trials: list[Trial], label: Any) -> tuple[np.ndarray, list[str]]:
 
 
 def _evaluate(train: list[Trial], test: list[Trial] | None, label: Any) -> dict[str, Any]:
+    from touchstack.perception.decision_tree import cross_validate, holdout_evaluate
+
     x, y = _matrix(train, label)
     cv = cross_validate(x, y)
     out: dict[str, Any] = {"cv": cv}
@@ -114,11 +120,18 @@ def _evaluate(train: list[Trial], test: list[Trial] | None, label: Any) -> dict[
     return out
 
 
-def _ev_json(ev: Evaluation) -> dict[str, Any]:
+def _ev_json(ev: "Evaluation") -> dict[str, Any]:
     return {"recognition_rate": ev.recognition_rate, "labels": ev.labels, "confusion": ev.confusion.tolist()}
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .grasp_profiles import load_profile
+    from .grasp_trial import TrialConfig
+    from .gripper_client import GripperClient
+    from .lab import EmulatedLab
+
     if args.trials_per_state is not None and args.trials_per_state < 2:
         raise SystemExit("touchstack run container-state: --trials-per-state must be at least 2 "
                          "(cross-validation needs two trials of every class)")

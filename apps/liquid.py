@@ -16,17 +16,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from tqdm import tqdm
 
 from touchstack.control.grasp import WristRoll
-from touchstack.perception.container import highpass_feature, highpass_norm
-from touchstack.perception.decision_tree import cross_validate, holdout_evaluate
 
-from .grasp_profiles import GripperProfile, load_profile
-from .grasp_trial import TrialConfig, open_fully, run_trial
-from .gripper_client import GripperClient
-from .lab import EmulatedLab
+if TYPE_CHECKING:  # the heavy modules (sklearn, zenoh) load when the app runs, not when the CLI starts
+    from .grasp_profiles import GripperProfile
+    from .gripper_client import GripperClient
+    from .lab import EmulatedLab
 
 #: (object, state, has liquid): containers with and without liquid, a rigid dummy of a full bottle's weight, and a
 #: heavy object that slips in the grasp (the seed's tape dispenser: slip looks like sloshing)
@@ -59,8 +58,12 @@ class LiquidTrial:
                 "error": self.error}
 
 
-def liquid_trial(lab: EmulatedLab, client: GripperClient, profile: GripperProfile, obj: str, state: str,
+def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperProfile", obj: str, state: str,
                  liquid: bool, instance: int, rng: np.random.Generator, roll_s: float = 5.0) -> LiquidTrial:
+    from touchstack.perception.container import highpass_feature, highpass_norm
+
+    from .grasp_trial import TrialConfig, open_fully, run_trial
+
     open_fully(client, profile.open_m)
     placed = lab.scene("place", object=obj, state=state or None, instance=instance,
                        yaw_rad=float(rng.uniform(0, 2 * np.pi)))
@@ -94,8 +97,11 @@ def liquid_trial(lab: EmulatedLab, client: GripperClient, profile: GripperProfil
                        highpass_norm(t[window], tax[window]))
 
 
-def liquid_experiment(profile: GripperProfile, *, seed: int, trials_per_subject: int, holdout_seed: int | None,
+def liquid_experiment(profile: "GripperProfile", *, seed: int, trials_per_subject: int, holdout_seed: int | None,
                       fast: bool = True, bar: Any = None) -> dict[str, Any]:
+    from .gripper_client import GripperClient
+    from .lab import EmulatedLab
+
     rng = np.random.default_rng(seed + 1)
     sets = 2 if holdout_seed is not None else 1
     results: list[list[LiquidTrial]] = []
@@ -125,6 +131,8 @@ def _xy(trials: list[LiquidTrial], with_weight: bool) -> tuple[np.ndarray, list[
 
 
 def evaluate(train: list[LiquidTrial], test: list[LiquidTrial] | None) -> dict[str, Any]:
+    from touchstack.perception.decision_tree import cross_validate, holdout_evaluate
+
     out: dict[str, Any] = {}
     for key, ww in (("liquid_recognition_sigma", False), ("liquid_recognition_sigma_weight", True)):
         x, y = _xy(train, ww)
@@ -201,6 +209,10 @@ def report_lines(r: dict[str, Any]) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .grasp_profiles import load_profile
+
     if args.trials_per_subject < 2:
         raise SystemExit("touchstack run liquid: --trials-per-subject must be at least 2 (cross-validation)")
     profile = load_profile(args.gripper)

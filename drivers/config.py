@@ -61,11 +61,17 @@ def load_config(path: str | Path) -> StackConfig:
         raw: dict[str, Any] = json.loads(text) if p.suffix == ".json" else tomllib.loads(text)
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(f"not valid {'JSON' if p.suffix == '.json' else 'TOML'}: {e}", source=src) from None
-    return parse_config(raw, source=src, default_rig=p.stem)
+    return parse_config(raw, source=src, default_rig=p.stem, flat=p.suffix == ".json")
 
 
-def parse_config(raw: Mapping[str, Any], *, source: str = "<config>", default_rig: str = "rig") -> StackConfig:
-    if "devices" in raw:
+def parse_config(raw: Mapping[str, Any], *, source: str = "<config>", default_rig: str = "rig",
+                 flat: bool = True) -> StackConfig:
+    """``flat``: device names may sit at the top level (the ports-JSON form); TOML files need ``[devices.NAME]``."""
+    if "devices" in raw or not flat:
+        if "devices" not in raw:
+            raise ConfigError("no [devices] table", source=source, key="devices",
+                              allowed="[devices.NAME] tables with type and port"
+                                      + (f" (found top-level {', '.join(map(repr, raw))})" if raw else ""))
         devices_raw = raw["devices"]
         unknown = [k for k in raw if k not in _TOP_KEYS]
         if unknown:
