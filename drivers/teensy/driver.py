@@ -35,6 +35,8 @@ from ..transport import open_can, open_serial
 from . import codec as c
 
 MODEL_FILE = Path(__file__).with_name("tg2x7.toml")
+#: error replies that mean our (sealed) line arrived damaged, e.g. a flipped bit turned its '*' into another byte
+_LINE_DAMAGED = (c.ErrorCode.CHECKSUM, c.ErrorCode.CHECKSUM_REQUIRED, c.ErrorCode.LINE_TOO_LONG)
 
 
 def _model() -> dict[str, Any]:
@@ -266,7 +268,10 @@ class TeensyGripper(Gripper[TeensyOptions]):
                 continue
             if isinstance(got, str):  # "resend": the device could not read our line
                 continue
-            return self._check(name, got, attempt)
+            checked = self._check(name, got, attempt)
+            if isinstance(checked, str):
+                continue
+            return checked
         raise DeviceTimeout(f"{self.name}: no valid reply to {name} within {timeout_s:g} s ({tries} tries); is the "
                             "gripper powered and on this port?")
 
@@ -302,6 +307,8 @@ class TeensyGripper(Gripper[TeensyOptions]):
                 self._cond.wait(left)
 
     def _check(self, name: str, got: Any, attempt: int) -> Any:
+        if isinstance(got, c.ErrorReply) and got.code in _LINE_DAMAGED:
+            return "resend"  # we always seal our lines: the device got a damaged copy of this one
         if isinstance(got, c.ErrorReply):
             if attempt and got.code == c.ErrorCode.BUSY and name == "TEST":
                 return c.Reply("TEST", ("STARTED",), got.req_id)  # our first TEST did arrive; its reply was lost
