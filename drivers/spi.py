@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import abc
 import time
+from array import array
 from collections.abc import Iterator, Sequence
 from types import TracebackType
 from typing import Any
@@ -187,7 +188,7 @@ class CheetahTransport(SpiTransport):
             elif kind == "delay":
                 ch.ch_spi_queue_delay_ns(h, value)
             else:
-                ch.ch_spi_queue_array(h, ch.array_u08(list(data)))
+                ch.ch_spi_queue_array(h, array("B", data))
         count, data_in = ch.ch_spi_batch_shift(h, len(batch))
         if count < 0:
             raise DisconnectedError(f"Cheetah batch shift failed: {ch.ch_status_string(count)}")
