@@ -109,6 +109,8 @@ class _Servo:
 
 @register_device
 class DynamixelBus(ServoBus[DynamixelOptions]):
+    """ROBOTIS Dynamixel servos (Protocol 1.0 or 2.0) on one half-duplex serial bus, addressed by id."""
+
     type_name = "dynamixel-bus"
     Options = DynamixelOptions
     port_help = "a serial device (/dev/ttyUSB0, /dev/serial/by-id/...) or the rig's pty symlink"

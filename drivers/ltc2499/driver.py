@@ -132,6 +132,8 @@ class Ltc2499Options:
 
 @register_device
 class Ltc2499Hsc(PressureChannels[Ltc2499Options]):
+    """LTC2499 24-bit I2C ADC reading Honeywell HSC pressure transducers: volts → Pa per channel."""
+
     type_name = "ltc2499-hsc"
     Options = Ltc2499Options
     port_help = "i2c:N (Linux I2C bus N, smbus2) or i2c+tcp://HOST:PORT (the rig's transaction link)"
