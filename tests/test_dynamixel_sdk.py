@@ -8,7 +8,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from dynamixel_sdk import (COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead, GroupSyncWrite, PacketHandler,
+from dynamixel_sdk import (COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead, GroupSyncWrite,
+                           PacketHandler,
                            PortHandler)
 
 from touchstack.drivers.dynamixel import codec as c
@@ -56,7 +57,7 @@ def _read_retrying(fn: Any, *args: Any) -> tuple[Any, ...]:
         if not isinstance(res, tuple):
             return res  # type: ignore[unreachable]
         comm = res[0] if len(res) == 2 else res[1]
-        if comm != COMM_RX_TIMEOUT:
+        if comm not in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT):  # corrupt: timed out half-way through a reply
             break
         retried = True
         time.sleep(0.2)
