@@ -212,6 +212,8 @@ def build_scene(world: "World", spec: dict[str, Any]) -> Scene:
             for la in range(-1, p.getNumJoints(arm.body, physicsClientId=cl)):  # the mount is not a collision
                 for lg in range(-1, p.getNumJoints(g.body, physicsClientId=cl)):
                     p.setCollisionFilterPair(arm.body, g.body, la, lg, 0, physicsClientId=cl)
+                # the arm is bolted to the floor: its mesh–plane contacts only cost solver time
+                p.setCollisionFilterPair(arm.body, floor, la, -1, 0, physicsClientId=cl)
             off = _pad_centre_offset(g)
             scene.grasp_point_m = tuple(np.asarray(gp) + off)  # type: ignore[assignment]
             for o in scene.objects[:1]:  # stand the first object where the pads actually are
