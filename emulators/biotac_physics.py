@@ -11,6 +11,8 @@ Per sensor (bound to a scene gripper pad by the emulator's ``pads`` option), aft
   weighted by how squarely the electrode faces the pad) and falls slightly with the total force (skin bulge);
 * TDC / TAC — the scene's :class:`~touchstack.emulators.contact.ThermalSkin` (heat flow into the touched material
   by its effusivity) drives a thermistor node in the core; TAC is its low-passed rate, inverted as on the sensor.
+  Objects are at room temperature unless the scene object has a ``temperature_c`` parameter or the emulator the
+  ``object_temperature_c`` option.
 
 Samples add white noise and quantise to 12 bits. Parameters: ``biotac_model.toml``.
 """
@@ -91,6 +93,8 @@ class PhysicsSource:
         self.el_xy = pos[:, :2]
         self.el_facing = np.clip(pos[:, 2] / float(el["pad_face_z_m"]), 0.0, 1.0)
         self.x0, self.u_to_x, self.v_to_y = float(el["pad_centre_x_m"]), float(el["u_to_x"]), float(el["v_to_y"])
+        t_obj = ctx.options.get("object_temperature_c")
+        self.object_c = None if t_obj is None else float(t_obj)
         pads = self._pads(ctx, sensors)
         rests = m["rest"]
         base = int(ctx.rng.integers(2**31))
@@ -135,11 +139,20 @@ class PhysicsSource:
             self._electrodes(s, contacts)
             area = s.pad.contact_area_m2() if (s.pad is not None and contacts) else 0.0
             material = next((c.material for c in contacts if c.material is not None), None)
-            skin_c = s.skin.step(dt, area, material)
+            skin_c = s.skin.step(dt, area, material, self._object_c(contacts))
             flow = s.g_h * (s.t_heater - s.t_th) + s.g_s * (skin_c - s.t_th)
             rate = flow / s.c_th
             s.t_th += dt * rate
             s.dtdt += (rate - s.dtdt) * (dt / (s.tac_tau + dt))
+
+    def _object_c(self, contacts: list[Any]) -> float | None:
+        """Temperature of the touched object: its own ``temperature_c`` parameter if the scene gives one, else the
+        emulator's ``object_temperature_c`` option, else room temperature (None)."""
+        for c in contacts:
+            params = getattr(c.obj, "params", None) or {}
+            if "temperature_c" in params:
+                return float(params["temperature_c"])
+        return self.object_c
 
     def _electrodes(self, s: _Sensor, contacts: list[Any]) -> None:
         if not contacts:

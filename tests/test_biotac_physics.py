@@ -14,10 +14,11 @@ from biotac_helpers import LockstepRigAdapter
 
 
 def squeeze(obj: str, state: str, seconds: float, *, offset_m: tuple[float, float] = (0.0, 0.0),
-            force_n: float = 8.0, monkeypatch: pytest.MonkeyPatch) -> tuple[list, list, list, object]:
+            force_n: float = 8.0, monkeypatch: pytest.MonkeyPatch,
+            sets: tuple[str, ...] = ()) -> tuple[list, list, list, object]:
     """Frames (sensor 0) at rest, then while the jaw closes on the object with ``force_n``."""
     objects = f'scene.objects=[{{name="{obj}", state="{state}"}}]'
-    with Rig("biotac-gripper", manual=True, seed=3, sets=[objects]) as rig:
+    with Rig("biotac-gripper", manual=True, seed=3, sets=[objects, *sets]) as rig:
         if offset_m != (0.0, 0.0):
             rig.scene.place_object(offset_m=offset_m)
         adapter = LockstepRigAdapter(rig)
@@ -114,3 +115,14 @@ def test_slip_over_texture_shows_in_pac(monkeypatch: pytest.MonkeyPatch) -> None
     _, steel_slide = pac_while_sliding("dummy", monkeypatch)
     assert wood_hold < 2.0  # at rest: the sensor's own noise (2 counts × 0.37 Pa)
     assert wood_slide > 10 * wood_hold and wood_slide > 10 * steel_slide
+
+
+def test_hot_object_warms_the_finger(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The other direction: steel at 60 °C, above the heated finger's ~35 °C, warms the core (TDC up, TAC below
+    mid-scale, i.e. a positive rate)."""
+    rest, pressed, _, _ = squeeze("dummy", "default", 4.0, force_n=10.0, monkeypatch=monkeypatch,
+                                  sets=("biotac.object_temperature_c=60.0",))
+    assert np.mean([f.tdc_c for f in pressed[-50:]]) - np.mean([f.tdc_c for f in rest]) > 0.01
+    assert np.mean([f.tac_c_s for f in pressed[-200:]]) - np.mean([f.tac_c_s for f in rest]) > 0.003
+    assert np.mean([f.raw_tac for f in pressed[-200:]]) < np.mean([f.raw_tac for f in rest])
+
