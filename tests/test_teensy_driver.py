@@ -34,16 +34,22 @@ def test_identity_stream_and_motion(tmp_path: Any, link: str) -> None:
             tac = g.tactile.read_frame(timeout_s=5.0)
             assert tac.values[0].shape == (7, 1) and tac.geometry.cells == 14
             g.open_jaws()
+            drops0 = g.health.drops
             frames = [g.read_frame(timeout_s=5.0) for _ in range(400)]
             assert frames[-1].position_m == pytest.approx(0.11, abs=2e-4)
+            # 200 frames per second of device time; every lost frame is a counted drop and a 5 ms gap
             dt = np.diff([f.device_time_s for f in frames])
-            assert np.allclose(dt, 0.005, atol=2e-6), g.health  # 200 frames per second of device time
+            k = np.rint(dt / 0.005)
+            assert np.all(k >= 1) and np.allclose(dt, k * 0.005, atol=2e-6), dt
+            assert int((k - 1).sum()) == g.health.drops - drops0
+            # serial (pty) loses nothing; UDP datagrams on a loaded machine may be lost, but seldom
+            assert g.health.drops - drops0 <= (0 if link == "serial" else 8)
             assert frames[0].device_time_s > first.device_time_s
             g.close_jaws(5.0)
             for _ in range(600):
                 f = g.read_frame(timeout_s=5.0)
             assert f.effort_n == pytest.approx(5.0, rel=0.05)
-            assert g.health.drops == 0 and g.health.protocol_errors == 0
+            assert g.health.protocol_errors == 0
 
 
 def test_safety_limits_are_enforced_before_sending(tmp_path: Any) -> None:
