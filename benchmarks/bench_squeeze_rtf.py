@@ -2,10 +2,11 @@
 attached, and the cost per physics step, as ratios against a bare world step measured in the same run.
 
 A "sensor model" here is one pad's full contact → per-taxel force computation (contact points, slip velocities,
-spreading, footprint integration) run at ``--sensor-hz`` (default: every physics step, the worst case; real
-sensors sample at 25 Hz–2.2 kHz). Each reader recomputes its own contacts, as separate device emulators would.
+spreading, footprint integration) run at each ``--sensor-hz`` rate (default 100 Hz, a typical tactile frame rate,
+and 1000 Hz, every physics step, the worst case; the seeds' sensors sample at 24 Hz-2.2 kHz). Each reader
+recomputes its own contacts, as separate device emulators would.
 
-    python benchmarks/bench_squeeze_rtf.py [--duration 10] [--repeat 3] [--sensor-hz 1000] [--json]
+    python benchmarks/bench_squeeze_rtf.py [--duration 10] [--repeat 3] [--sensor-hz 100 1000] [--json]
 
 Wall-clock numbers depend on what else runs on the machine: the load average is printed with them.
 """
@@ -63,34 +64,36 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds per trial (default 10)")
     ap.add_argument("--repeat", type=int, default=3, help="best of N per case (default 3)")
-    ap.add_argument("--sensor-hz", type=float, default=1000.0, help="sensor model rate (default 1000 = every step)")
+    ap.add_argument("--sensor-hz", type=float, nargs="+", default=[100.0, 1000.0],
+                    help="sensor model rates to run (default 100 and 1000 = every physics step)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     base = [bare_step_us() for _ in range(a.repeat)]
     base_wall = min(b[0] for b in base)
     base_cpu = min(b[1] for b in base)
     rows = []
-    for n in (0, 1, 2, 4):
-        best = max((trial(n, a.duration, a.sensor_hz) for _ in range(a.repeat)), key=lambda r: r["real_time_factor"])
-        best["sensors"] = n
-        best["step_cost_vs_bare_step"] = best["wall_us_per_step"] / base_wall
-        rows.append(best)
-    out = {"machine": machine(), "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
+    for hz in a.sensor_hz:
+        for n in (0, 1, 2, 4) if hz == a.sensor_hz[0] else (1, 2, 4):
+            best = max((trial(n, a.duration, hz) for _ in range(a.repeat)), key=lambda r: r["real_time_factor"])
+            best["sensors"], best["sensor_hz"] = n, hz
+            best["step_cost_vs_bare_step"] = best["wall_us_per_step"] / base_wall
+            rows.append(best)
+    out: dict[str, Any] = {"machine": machine(), "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
                                               "cpu_us_per_step": base_cpu},
            "trial": {"object": "water_bottle", "state": "full_open", "force_n": 20.0, "gripper": "pr2",
-                     "duration_s": a.duration, "physics_hz": 1000.0, "sensor_hz": a.sensor_hz},
+                     "duration_s": a.duration, "physics_hz": 1000.0},
            "results": rows}
     if a.json:
         print(json.dumps(out, indent=1))
         return
-    m = out["machine"]
+    m: dict[str, Any] = out["machine"]  # type: ignore[assignment]
     print(f"machine: {m['cpu']} x{m['cores']}, python {m['python']}, load average {m['load_average']}")
     print(f"baseline: bare world step {base_wall:.1f} µs wall ({base_cpu:.1f} µs CPU)")
-    print(f"trial: {a.duration:g} s squeeze of water_bottle/full_open at 20 N, 1 kHz physics, sensors at "
-          f"{a.sensor_hz:g} Hz, best of {a.repeat}")
-    print(f"{'sensors':>8} {'RTF':>7} {'µs/step':>9} {'× bare step':>12}")
+    print(f"trial: {a.duration:g} s squeeze of water_bottle/full_open at 20 N by the PR2 gripper, 1 kHz physics, "
+          f"best of {a.repeat}")
+    print(f"{'sensors':>8} {'at Hz':>7} {'RTF':>7} {'µs/step':>9} {'× bare step':>12}")
     for r in rows:
-        print(f"{r['sensors']:>8} {r['real_time_factor']:>7.1f} {r['wall_us_per_step']:>9.1f} "
+        print(f"{r['sensors']:>8} {r['sensor_hz']:>7g} {r['real_time_factor']:>7.1f} {r['wall_us_per_step']:>9.1f} "
               f"{r['step_cost_vs_bare_step']:>12.1f}")
 
 
