@@ -77,3 +77,16 @@ def test_objects_and_squeeze_dispatch_to_the_physics_tools(capsys):
     except SystemExit as e:
         assert e.code == 0
     assert "--object" in capsys.readouterr().out
+
+
+def test_emulate_errors_exit_2_and_name_the_problem(tmp_path, capsys):
+    import signal as sig
+    import sys as _sys
+
+    (tmp_path / "rig.toml").write_text(RIG)
+    before = (_sys.getswitchinterval(), sig.getsignal(sig.SIGTERM))
+    assert main(["emulate", "no-such-built-in-rig"]) == 2
+    assert "unknown rig" in capsys.readouterr().err
+    assert main(["emulate", str(tmp_path / "rig.toml"), "--set", "ghost.rate_hz=3"]) == 2
+    assert "no such device" in capsys.readouterr().err
+    assert (_sys.getswitchinterval(), sig.getsignal(sig.SIGTERM)) == before  # nothing left changed

@@ -174,6 +174,7 @@ def _run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     # the physics thread holds the GIL for long stretches; a short switch interval lets the I/O threads move
     # bytes promptly (this process does nothing else)
+    old_interval = sys.getswitchinterval()
     sys.setswitchinterval(0.0005)
     stop = threading.Event()
 
@@ -182,10 +183,11 @@ def _run(args: argparse.Namespace) -> int:
 
     old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     speed = None if args.fast else args.speed
-    rig = Rig(args.rig, seed=args.seed, speed=speed, sets=args.sets, device_dir=args.device_dir, gui=args.gui,
-              max_lead_s=None if args.max_lead_ms is None else args.max_lead_ms / 1000.0)
     ports_path = Path(args.ports_json) if args.ports_json else None
+    rig: Rig | None = None
     try:
+        rig = Rig(args.rig, seed=args.seed, speed=speed, sets=args.sets, device_dir=args.device_dir, gui=args.gui,
+                  max_lead_s=None if args.max_lead_ms is None else args.max_lead_ms / 1000.0)
         rig.start()
         clock = "as fast as possible" if speed is None else f"{speed:g}x real time"
         if rig.max_lead_s is not None:
@@ -213,11 +215,13 @@ def _run(args: argparse.Namespace) -> int:
               flush=True)
         return 0
     finally:
-        rig.stop()
+        if rig is not None:
+            rig.stop()
         if ports_path is not None and ports_path.exists():
             ports_path.unlink()  # its ports are gone
         for sig, h in old.items():
             signal.signal(sig, h)
+        sys.setswitchinterval(old_interval)
 
 
 def _control_path(ports_json: str) -> str:
