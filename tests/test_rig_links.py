@@ -29,18 +29,25 @@ def test_tcp_stream_with_pyserial_socket_url(tmp_path):
 
 
 def test_i2c_nack_while_converting_then_read(tmp_path):
-    rig = rig_dict(adc={"emulator": "test-adc", "conversion_s": 1.0})
-    with Rig(rig, speed=5.0, device_dir=tmp_path) as r:  # 200 ms of wall time to see the NACK: robust on a busy box
+    # host-paced (max_lead_s): each transaction buys at most 20 ms of simulation, so however loaded the machine,
+    # the reads right after the write land mid-conversion
+    rig = rig_dict(adc={"emulator": "test-adc", "conversion_s": 0.5})
+    with Rig(rig, speed=None, max_lead_s=0.02, device_dir=tmp_path) as r:
         port = r.port("adc")
         assert port.startswith("i2c+tcp://127.0.0.1:")
         with TxLink(port, timeout_s=2.0) as bus:
             bus.i2c_write(0x45, b"\xb0\x80")
-            with pytest.raises(NackError) as e:
-                bus.i2c_read(0x45, 4)  # mid-conversion: the address is not acknowledged
-            assert e.value.addr == 0x45
             t_write = r.time_s
-            r.wait_until(t_write + 1.01)
-            assert bus.i2c_read(0x45, 4) == (1).to_bytes(4, "big")
+            nacks = 0
+            while True:  # as real hosts do: retry until the conversion is done
+                try:
+                    data = bus.i2c_read(0x45, 4)
+                    break
+                except NackError as e:
+                    assert e.addr == 0x45
+                    nacks += 1
+            assert data == (1).to_bytes(4, "big")
+            assert nacks >= 0.5 / 0.02 - 2 and r.time_s >= t_write + 0.5 - 0.02  # t_write is up to one lead late
             with pytest.raises(NackError):
                 bus.i2c_read(0x46, 4)  # nobody at that address
             assert bus.i2c(0x45, b"", 6) == (1).to_bytes(4, "big") + b"\xff\xff"  # read past the data: bus high
