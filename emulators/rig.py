@@ -633,6 +633,9 @@ class Rig:
         if self._thread is None:
             with self._lock:
                 return fn()
+        if self._stop.is_set():
+            raise RuntimeError(f"rig {self.spec.name} is not running"
+                               + (f" (physics thread failed: {self.error!r})" if self.error else ""))
         fut: Future[T] = Future()
         self._cmds.append((fn, fut))  # type: ignore[arg-type]
         return fut.result(timeout=timeout_s)
