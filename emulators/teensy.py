@@ -206,7 +206,7 @@ class TeensyFirmware:
                  write: Callable[[bytes], None] | None = None,
                  send_can: Callable[[int, bytes], None] | None = None,
                  params: dict[str, Any] | None = None, drift: bool | None = None, can_node: int = 1,
-                 can_base: int = c.CAN_BASE) -> None:
+                 can_base: int = c.CAN_BASE, boot_s: float = 0.0) -> None:
         self.p = params or load_params()
         self.plant = plant
         self.dt_s = dt_s
@@ -238,7 +238,8 @@ class TeensyFirmware:
         self.last_report: dict[str, str] = {}
         self.fault = ""
         self.seq = 0
-        self.t_s = 0.0
+        self.boot_s = boot_s  # sim time of power-up: the device clock (micros()) counts from here
+        self.t_s = 0.0  # device time, s since power-up
         self._buf = bytearray()
         self._overflow = False
         self._next_frame_s = 0.0
@@ -627,6 +628,7 @@ class TeensyFirmware:
     # -- the control loop ------------------------------------------------------------------------------------------
     def step(self, t_s: float) -> None:
         """One control period (the physics step): read sensors, run the mode, drive the motor, stream."""
+        t_s = t_s - self.boot_s
         self.t_s = t_s
         try:
             self._control()
@@ -838,7 +840,8 @@ class TeensyGripperEmulator(DeviceEmulator):
             self._plant(), self.ctx.rng, dt_s=self.world.dt_s,
             write=link.write if self.link_kind == "serial" else None,
             send_can=(lambda i, d: link.send_can(i, d)) if self.link_kind == "can" else None,
-            params=self.params, drift=None if self.drift is None else bool(self.drift), can_node=self.can_node)
+            params=self.params, drift=None if self.drift is None else bool(self.drift), can_node=self.can_node,
+            boot_s=self.world.time_s)
 
     def step(self, t_s: float) -> None:
         if self.fw is not None:
@@ -853,5 +856,6 @@ class TeensyGripperEmulator(DeviceEmulator):
             self.fw.on_can(arbitration_id, data)
 
     def unplugged(self) -> None:
-        if self.fw is not None:  # USB power lost: the Teensy reboots, the motor stops
-            self.fw.mode, self.fw.test, self.fw.rate_hz, self.fw.require_crc = "idle", None, 0.0, False
+        if self.fw is not None:  # USB power lost: the motor stops; replugging powers up a fresh firmware (start())
+            self.fw.plant.drive(0.0, 0.0)
+            self.fw = None

@@ -118,3 +118,21 @@ def test_the_usb_link_carries_1000_frames_per_device_second(tmp_path: Any) -> No
             assert np.allclose(dt, 0.001, atol=2e-6)
             assert g.health.drops == 0 and g.health.protocol_errors == 0
             assert rig.slots["gripper"].endpoint.overrun == 0
+
+
+def test_unplug_is_a_disconnect_and_replug_a_fresh_device(tmp_path: Any) -> None:
+    from touchstack.drivers import DisconnectedError
+
+    with Rig(spring_rig(), seed=5, speed=None, device_dir=tmp_path) as rig:
+        g = _driver(rig, stream_rate_hz=100.0)
+        with g:
+            g.read_frame(timeout_s=5.0)
+            rig.faults.unplug("gripper")
+            with pytest.raises(DisconnectedError):
+                for _ in range(1000):
+                    g.read_frame(timeout_s=5.0)
+        rig.faults.replug("gripper")
+        with _driver(rig, stream_rate_hz=100.0) as g2:
+            f = g2.read_frame(timeout_s=5.0)
+            assert f.device_time_s < 1.0  # the Teensy's clock restarted at power-up
+            assert g2.request("CRC").values == ("REQUIRE",)  # set by this driver; the reboot had cleared it

@@ -54,10 +54,9 @@ def test_a_person_at_a_terminal_can_query_open_close_and_test(tmp_path: Path) ->
             help_lines = _typed(port, "help", "OK HELP")
             assert sum(1 for x in help_lines if x.startswith("I ")) == len(c.COMMANDS)
             assert _typed(port, "frob", "ERR")[-1].startswith("ERR 1 FROB unknown command FROB; send HELP")
-            assert _typed(port, "open", "OK OPEN")
             _typed(port, "close 3", "OK CLOSE")
-            time.sleep(0.1)
-            lines = _typed(port, "test force=3 dmax=4 rate=20", "EV TEST DONE", timeout_s=60.0)
+            assert _typed(port, "open", "OK OPEN")
+            lines = _typed(port, "test force=3 dmax=4 rate=50", "EV TEST DONE", timeout_s=60.0)
             done = c.parse_device_line(lines[-1].encode())
             assert isinstance(done, c.Event) and done.get("result") == "ACQUIRED"
             frames = [c.parse_device_line(x.encode()) for x in lines if x.startswith("F ")]
