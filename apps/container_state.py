@@ -148,7 +148,8 @@ def run(args: argparse.Namespace) -> int:
     wall0 = time.perf_counter()
     print(f"container-state on {profile.name} ({profile.rig}), seed {args.seed}: {total} trials", flush=True)
     with EmulatedLab(profile.rig, seed=args.seed, fast=not args.realtime,
-                     device_options=profile.options) as lab:
+                     device_options=profile.options,
+                     serve_only=list(profile.serve_only) if profile.serve_only else None) as lab:
         assert lab.session is not None
         client = GripperClient(lab.session, lab.rig, profile.gripper, profile.force)
         runner = Runner(lab, client, profile, rng, bar=tqdm(total=total, unit="trial", desc="container-state"))

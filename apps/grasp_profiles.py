@@ -24,6 +24,8 @@ class GripperProfile:
     force: ForceSource
     options: dict[str, dict[str, Any]] = field(default_factory=dict)
     description: str = ""
+    #: devices the apps need served (default: every device of the rig)
+    serve_only: tuple[str, ...] | None = None
 
 
 def _profile(name: str, raw: dict[str, Any], source: str) -> GripperProfile:
@@ -42,7 +44,8 @@ def _profile(name: str, raw: dict[str, Any], source: str) -> GripperProfile:
                           allowed="tactile, pressure, effort")
     return GripperProfile(name, str(raw["rig"]), str(raw.get("liquid_rig", raw["rig"])), str(raw["gripper"]),
                           float(raw["open_m"]), force, {k: dict(v) for k, v in raw.get("options", {}).items()},
-                          str(raw.get("description", "")))
+                          str(raw.get("description", "")),
+                          tuple(raw["serve_only"]) if "serve_only" in raw else None)
 
 
 def profiles(path: Path = PROFILES_FILE) -> dict[str, GripperProfile]:

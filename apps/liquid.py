@@ -105,7 +105,8 @@ def liquid_experiment(profile: "GripperProfile", *, seed: int, trials_per_subjec
     rng = np.random.default_rng(seed + 1)
     sets = 2 if holdout_seed is not None else 1
     results: list[list[LiquidTrial]] = []
-    with EmulatedLab(profile.liquid_rig, seed=seed, fast=fast, device_options=profile.options) as lab:
+    with EmulatedLab(profile.liquid_rig, seed=seed, fast=fast, device_options=profile.options,
+                     serve_only=list(profile.serve_only) if profile.serve_only else None) as lab:
         assert lab.session is not None
         client = GripperClient(lab.session, lab.rig, profile.gripper, profile.force)
         try:

@@ -321,12 +321,9 @@ class DeviceNode:
 
 
 def companions(device: Device[Any]) -> list[Streaming[Any, Any]]:
-    """Streaming interfaces of other families that a driver exposes as attributes (e.g. ``gripper.tactile``)."""
-    found = []
-    for value in vars(device).values():
-        if isinstance(value, Streaming) and value is not device and getattr(value, "family", "") in MAPPINGS:
-            found.append(value)
-    return found
+    """The other families' interfaces a driver declares (``Device.companions``, e.g. ``gripper.tactile``); a driver
+    merely holding another driver (a gripper on a servo bus) does not publish it."""
+    return [c for c in device.companions() if isinstance(c, Streaming) and getattr(c, "family", "") in MAPPINGS]
 
 
 def _json_safe(value: Any) -> Any:

@@ -140,6 +140,11 @@ class Device(Generic[O]):
     def info(self) -> DeviceInfo:
         return DeviceInfo(type=self.type_name, port=self.port)
 
+    def companions(self) -> tuple["Device[Any]", ...]:
+        """Interfaces of other families this driver also delivers through the same device (the Teensy gripper's
+        taxels as a TactileArray). Their lifecycle follows this driver's; device nodes serve them on its keys."""
+        return ()
+
 
 def option_fields(options_cls: type[Any]) -> list[dataclasses.Field[Any]]:
     return list(dataclasses.fields(options_cls)) if dataclasses.is_dataclass(options_cls) else []

@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..base import DeviceInfo
+from ..base import Device, DeviceInfo
 from ..errors import (ChecksumError, ConfigError, DeviceReportedError, DeviceTimeout, DisconnectedError,
                       LifecycleError, ProtocolError, SafetyLimitError)
 from ..frames import FloatArray, GripperLimits, GripperState, PadGeometry, TactileFrame, TactileGeometry
@@ -155,6 +155,9 @@ class TeensyGripper(Gripper[TeensyOptions]):
     @property
     def limits(self) -> GripperLimits:
         return self._limits
+
+    def companions(self) -> tuple[Device[Any], ...]:
+        return (self.tactile,)
 
     def info(self) -> DeviceInfo:
         return DeviceInfo(type=self.type_name, port=self.port, model=self._ident.get("model", ""),
