@@ -158,6 +158,9 @@ def test_control_socket_and_cli(tmp_path, capsys):
         capsys.readouterr()
         status = send_control(json.loads(ports.read_text())["_control"]["socket"], {"op": "status"})
         assert status["devices"]["dev"]["counts"]["dropped"] == 7 and "drop" not in status["devices"]["dev"]
+        assert main(["emulate", "status", "--ports-json", str(ports)]) == 0
+        shown = json.loads(capsys.readouterr().out)
+        assert shown["rig"] == "t" and shown["devices"]["dev"]["counts"]["dropped"] == 7
         assert main(["emulate", "fault", "--ports-json", str(ports), "ghost", "stall"]) == 1
         assert "no such device" in capsys.readouterr().err
 
