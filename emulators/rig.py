@@ -12,7 +12,8 @@ waits for a host: a request is taken at the step after it arrived and answered a
 time, so even in fast mode a reply comes back within a few steps' worth of wall time. What a faster clock changes is
 how much simulation time passes while a host is busy elsewhere (a host that sleeps 10 ms of wall time at 20x misses
 200 ms of a stream); hosts must take time from device timestamps, which is what touchstack drivers do. In manual mode
-(``manual=True``) nothing runs until the caller calls :meth:`Rig.advance`: lockstep for tests.
+(``manual=True``) nothing runs until the caller calls :meth:`Rig.advance`: lockstep for tests. Host-paced
+(``max_lead_s``): the sim runs at most that far past the last host input, then waits for the next one.
 
     with Rig("tests/rigs/counter.toml", seed=3, speed=None) as rig:
         port = rig.port("counter")          # e.g. /tmp/touchstack-counter-1234/counter
