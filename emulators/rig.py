@@ -7,17 +7,17 @@ delivers the bytes whose wire time has passed (``on_bytes``, ``on_can``, ``on_tr
 ``step(t + dt)`` and releases host-bound bytes whose wire time has passed. I/O threads only move bytes. So the same
 seed and the same host input at the same simulation times give bit-identical device output, at any clock speed.
 
-Clock. ``speed=1.0`` is real time, ``speed=X`` X times real time, ``speed=None`` as fast as possible. The sim never
-waits for a host: a request is taken at the step after it arrived and answered after its wire time in simulation
+Clock. ``speed=1.0`` is real time, ``speed=X`` X times real time, ``speed=None`` as fast as possible. By default the
+sim never waits for a host: a request is taken at the step after it arrived and answered after its wire time in simulation
 time, so even in fast mode a reply comes back within a few steps' worth of wall time. What a faster clock changes is
 how much simulation time passes while a host is busy elsewhere (a host that sleeps 10 ms of wall time at 20x misses
 200 ms of a stream); hosts must take time from device timestamps, which is what touchstack drivers do. In manual mode
 (``manual=True``) nothing runs until the caller calls :meth:`Rig.advance`: lockstep for tests. Host-paced
 (``max_lead_s``): the sim runs at most that far past the last host input, then waits for the next one.
 
-    with Rig("tests/rigs/counter.toml", seed=3, speed=None) as rig:
-        port = rig.port("counter")          # e.g. /tmp/touchstack-counter-1234/counter
-        rig.faults.drop("counter", probability=0.1, count=5)
+    with Rig("teensy-gripper", seed=3, speed=None) as rig:   # a built-in rig, a TOML path or a dict
+        port = rig.port("gripper")          # e.g. /tmp/touchstack-teensy-gripper-1234/gripper
+        rig.faults.drop("gripper", probability=0.1, count=5)
 """
 
 from __future__ import annotations
