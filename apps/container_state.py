@@ -42,6 +42,8 @@ SEED_RESULTS = {"class_recognition": 0.939, "state_recognition_by_probing_force"
                                                                                     "23": 0.948},
                 "combined_recognition": 0.638}
 PROBING_FORCES_N = (17.0, 20.0, 23.0)
+#: seed 000 §III: 136 trials of 15 containers
+LIQUID_SEED_TRIALS = 136
 
 
 @dataclass
@@ -182,6 +184,17 @@ def run(args: argparse.Namespace) -> int:
             client.close()
         loop_rtt = client.command_rtt_s
         gaps = client.gaps.summary()
+    liquid: dict[str, Any] = {}
+    if not profile.liquid_rig and not args.no_liquid:
+        liquid["liquid_skipped"] = f"gripper profile {profile.name!r} has no liquid rig (no arm to roll the wrist)"
+        print(liquid["liquid_skipped"], flush=True)
+    elif not args.no_liquid:
+        from .liquid import SUBJECTS, liquid_experiment
+
+        per_subject = LIQUID_SEED_TRIALS // len(SUBJECTS) if args.full else max(2, args.trials_per_state or 3)
+        with tqdm(total=sets * len(SUBJECTS) * per_subject, unit="trial", desc="liquid") as bar:
+            liquid = liquid_experiment(profile, seed=args.seed, trials_per_subject=per_subject,
+                                       holdout_seed=args.holdout_seed, fast=not args.realtime, bar=bar)
     wall = time.perf_counter() - wall0
     train = sets_trials[0]
     test = sets_trials[1] if sets == 2 else None
@@ -198,9 +211,21 @@ def run(args: argparse.Namespace) -> int:
         "seed_paper": SEED_RESULTS,
         "trial_rows": [t.row() for t in runner.trials],
     })
+    liquid_plot = liquid.pop("_plot", None)
+    results.update(liquid)
+    results["liquid_recognition_sigma"] = liquid.get("liquid_recognition_sigma")
+    results["liquid_recognition_sigma_weight"] = liquid.get("liquid_recognition_sigma_weight")
+    results["trials"] += len(liquid.get("liquid_trials", []))
+    results["sim_s"] += sum(t["sim_s"] for t in liquid.get("liquid_trials", []))
     from .container_report import write_report
 
     write_report(results, impact, train, out_dir)
+    if liquid_plot:
+        from .liquid import plot_examples, report_lines
+
+        plot_examples(liquid_plot, out_dir / "liquid.png")
+        with open(out_dir / "report.md", "a") as f:
+            f.write("\n".join(report_lines(results)))
     if args.json:
         Path(args.json).write_text(json.dumps(_jsonable(results), indent=2))
     _print_summary(results, out_dir)
@@ -266,6 +291,9 @@ def _print_summary(r: dict[str, Any], out_dir: Path) -> None:
     print(f"  combined class+state     {r['combined_recognition']:.1%}   (seed 000: {s['combined_recognition']:.1%})")
     ip = r["impact_peak_force_ratio"]
     print(f"  impact peak / probe      hybrid {ip['hybrid']:.2f}, pure force {ip['force']:.2f}")
+    if r.get("liquid_recognition_sigma") is not None:
+        print(f"  liquid, σ alone          {r['liquid_recognition_sigma']:.1%}   (seed 000: 91.9%)")
+        print(f"  liquid, σ + weight       {r['liquid_recognition_sigma_weight']:.1%}   (seed 000: 98.5%)")
     print(f"report: {out_dir / 'report.md'}")
 
 
@@ -281,6 +309,7 @@ def register(sub: Any) -> None:
                    help="also test on freshly drawn container instances never seen in training")
     p.add_argument("--fast", action="store_true", default=True, help="run the rig as fast as it can (default)")
     p.add_argument("--realtime", action="store_true", help="run the rig at real time instead")
+    p.add_argument("--no-liquid", action="store_true", help="skip the liquid-detection experiment (§III)")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     p.add_argument("--out", default="out/container-state", help="report directory (default out/container-state)")
     p.set_defaults(func=run)
