@@ -77,7 +77,8 @@ def parse_config(raw: Mapping[str, Any], *, source: str = "<config>", default_ri
         if unknown:
             raise ConfigError("unknown top-level key", source=source, key=unknown[0], allowed=", ".join(_TOP_KEYS))
     else:  # the ports-json form: device names at the top
-        devices_raw = {k: v for k, v in raw.items() if k not in ("rig", "bus") and not k.startswith("_")}  # "_control": rig metadata
+        # keys starting with "_" are rig metadata (the emulated rig's "_control" socket), not devices
+        devices_raw = {k: v for k, v in raw.items() if k not in ("rig", "bus") and not k.startswith("_")}
     if not isinstance(devices_raw, Mapping) or not devices_raw:
         raise ConfigError("no devices configured", source=source, key="devices",
                           allowed="a table [devices.NAME] with type and port")

@@ -40,7 +40,8 @@ class TxLink:
     def __init__(self, port: str, *, timeout_s: float = 0.5) -> None:
         spec: PortSpec = parse_port(port)
         if spec.scheme not in ("i2c+tcp", "spi+tcp"):
-            raise ProtocolError(f"{port}: not a transaction-link port; expected i2c+tcp://HOST:PORT or spi+tcp://HOST:PORT")
+            raise ProtocolError(f"{port}: not a transaction-link port; expected i2c+tcp://HOST:PORT or "
+                                "spi+tcp://HOST:PORT")
         self.port = port
         self.protocol = spec.scheme.split("+")[0]
         self.timeout_s = timeout_s

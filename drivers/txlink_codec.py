@@ -70,7 +70,8 @@ class Request:
                          self.read_len) + bytes(self.write)
 
     def bit_count(self) -> int:
-        """Bits on the wire: I2C counts 9 per byte (8 + ACK), address bytes, START/repeated START/STOP; SPI 8 per byte."""
+        """Bits on the wire: I2C 9 per byte (8 + ACK) incl. address bytes, plus START/repeated START/STOP;
+        SPI 8 per byte."""
         if self.op == OP_SPI:
             return 8 * len(self.write)
         bits = 2  # START and STOP

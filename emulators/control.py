@@ -4,8 +4,8 @@
 Requests: ``{"op": "fault", "device": NAME, "kind": KIND, ...params}`` with the parameters of
 :class:`touchstack.emulators.rig.FaultControl` (``probability``, ``count``, ``direction``, ``delay_s``, ``duration_s``,
 ``rate_per_s``, ``offset``, ``what`` for clear), ``{"op": "scene", "action": ACTION, ...params}`` (emulators/stage.py:
-place an object, rotate it, lift it with the arm, run a wrist trajectory), or ``{"op": "status"}``. Replies: ``{"ok": true, "result": {...}}`` or
-``{"ok": false, "error": "..."}``.
+place an object, rotate it, lift it with the arm, run a wrist trajectory), or ``{"op": "status"}``.
+Replies: ``{"ok": true, "result": {...}}`` or ``{"ok": false, "error": "..."}``.
 """
 
 from __future__ import annotations

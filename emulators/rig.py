@@ -8,8 +8,8 @@ delivers the bytes whose wire time has passed (``on_bytes``, ``on_can``, ``on_tr
 seed and the same host input at the same simulation times give bit-identical device output, at any clock speed.
 
 Clock. ``speed=1.0`` is real time, ``speed=X`` X times real time, ``speed=None`` as fast as possible. By default the
-sim never waits for a host: a request is taken at the step after it arrived and answered after its wire time in simulation
-time, so even in fast mode a reply comes back within a few steps' worth of wall time. What a faster clock changes is
+sim never waits for a host: a request is taken at the step after it arrived and answered after its wire time in
+simulation time, so even in fast mode a reply comes back within a few steps' worth of wall time. What a faster clock changes is
 how much simulation time passes while a host is busy elsewhere (a host that sleeps 10 ms of wall time at 20x misses
 200 ms of a stream); hosts must take time from device timestamps, which is what touchstack drivers do. In manual mode
 (``manual=True``) nothing runs until the caller calls :meth:`Rig.advance`: lockstep for tests. Host-paced

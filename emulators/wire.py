@@ -3,8 +3,8 @@
 A byte stream at ``baud`` with ``bits_per_byte`` (10 for 8N1) takes ``bits_per_byte / baud`` s per byte; bytes queue
 behind each other on a busy line. Half-duplex links (Dynamixel TTL/RS485) share one line: a side can only start once
 the other has finished, the device after a ``turnaround_s`` (the bus driver switching direction). A USB adapter adds
-``usb_latency_s`` to what it delivers to the host (the FTDI latency timer, a CDC poll interval); the host → device path
-is taken as the serial line only. Nothing here reads the wall clock.
+``usb_latency_s`` to what it delivers to the host (the FTDI latency timer, a CDC poll interval); the host → device
+path is taken as the serial line only. Nothing here reads the wall clock.
 """
 
 from __future__ import annotations
