@@ -39,10 +39,10 @@ def bare_step_us(n: int = 5000) -> tuple[float, float]:
         w.close()
 
 
-def trial(sensors: int, duration_s: float, sensor_hz: float) -> dict[str, float]:
+def trial(sensors: int, duration_s: float, sensor_hz: float, iterations: int = 50) -> dict[str, float]:
     c0 = time.process_time()
     r = squeeze("water_bottle", "full_open", 20.0, seed=0, duration_s=duration_s, sensors=sensors,
-                sensor_every=max(1, int(round(1000.0 / sensor_hz))))
+                sensor_every=max(1, int(round(1000.0 / sensor_hz))), solver_iterations=iterations)
     cpu = time.process_time() - c0
     steps = len(r.t_s)
     return {"real_time_factor": r.real_time_factor, "wall_us_per_step": duration_s / r.real_time_factor / steps * 1e6,
@@ -66,18 +66,22 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="best of N per case (default 3)")
     ap.add_argument("--sensor-hz", type=float, nargs="+", default=[100.0, 1000.0],
                     help="sensor model rates to run (default 100 and 1000 = every physics step)")
+    ap.add_argument("--solver-iterations", type=int, nargs="+", default=[50, 20],
+                    help="pybullet solver iterations to compare (default 50, the rig's, and 20)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     base = [bare_step_us() for _ in range(a.repeat)]
     base_wall = min(b[0] for b in base)
     base_cpu = min(b[1] for b in base)
     rows = []
-    for hz in a.sensor_hz:
-        for n in (0, 1, 2, 4) if hz == a.sensor_hz[0] else (1, 2, 4):
-            best = max((trial(n, a.duration, hz) for _ in range(a.repeat)), key=lambda r: r["real_time_factor"])
-            best["sensors"], best["sensor_hz"] = n, hz
-            best["step_cost_vs_bare_step"] = best["wall_us_per_step"] / base_wall
-            rows.append(best)
+    for it in a.solver_iterations:
+        for hz in a.sensor_hz:
+            for n in (0, 1, 2, 4) if hz == a.sensor_hz[0] else (1, 2, 4):
+                best = max((trial(n, a.duration, hz, it) for _ in range(a.repeat)),
+                           key=lambda r: r["real_time_factor"])
+                best["sensors"], best["sensor_hz"], best["solver_iterations"] = n, hz, it
+                best["step_cost_vs_bare_step"] = best["wall_us_per_step"] / base_wall
+                rows.append(best)
     out: dict[str, Any] = {"machine": machine(), "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
                                               "cpu_us_per_step": base_cpu},
            "trial": {"object": "water_bottle", "state": "full_open", "force_n": 20.0, "gripper": "pr2",
@@ -91,10 +95,10 @@ def main() -> None:
     print(f"baseline: bare world step {base_wall:.1f} µs wall ({base_cpu:.1f} µs CPU)")
     print(f"trial: {a.duration:g} s squeeze of water_bottle/full_open at 20 N by the PR2 gripper, 1 kHz physics, "
           f"best of {a.repeat}")
-    print(f"{'sensors':>8} {'at Hz':>7} {'RTF':>7} {'µs/step':>9} {'× bare step':>12}")
+    print(f"{'solver it':>9} {'sensors':>8} {'at Hz':>7} {'RTF':>7} {'µs/step':>9} {'× bare step':>12}")
     for r in rows:
-        print(f"{r['sensors']:>8} {r['sensor_hz']:>7g} {r['real_time_factor']:>7.1f} {r['wall_us_per_step']:>9.1f} "
-              f"{r['step_cost_vs_bare_step']:>12.1f}")
+        print(f"{r['solver_iterations']:>9} {r['sensors']:>8} {r['sensor_hz']:>7g} {r['real_time_factor']:>7.1f} "
+              f"{r['wall_us_per_step']:>9.1f} {r['step_cost_vs_bare_step']:>12.1f}")
 
 
 if __name__ == "__main__":

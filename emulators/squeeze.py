@@ -154,6 +154,8 @@ def register_squeeze(sub: Any) -> None:
     p.add_argument("--gripper", default="pr2", help="parallel gripper (default pr2)")
     p.add_argument("--duration", type=float, default=10.0, help="trial length in simulated s (default 10)")
     p.add_argument("--speed", type=float, default=0.02, help="closing speed of the opening in m/s (default 0.02)")
+    p.add_argument("--solver-iterations", type=int, default=50,
+                   help="pybullet solver iterations per step (default 50, the rig's; fewer run faster, less exact)")
     p.add_argument("--json", action="store_true", help="print the full result as one JSON object")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="write a distance/force plot")
     p.set_defaults(func=_run_squeeze)
@@ -162,7 +164,8 @@ def register_squeeze(sub: Any) -> None:
 def _run_squeeze(args: argparse.Namespace) -> int:
     try:
         r = squeeze(args.object, args.state, args.force, seed=args.seed, instance=args.instance,
-                    gripper=args.gripper, duration_s=args.duration, close_speed_m_s=args.speed)
+                    gripper=args.gripper, duration_s=args.duration, close_speed_m_s=args.speed,
+                    solver_iterations=args.solver_iterations)
     except (KeyError, ValueError) as e:
         print(f"touchstack emulate squeeze: error: {e.args[0] if e.args else e}", file=sys.stderr)
         return 2
