@@ -27,12 +27,12 @@ if TYPE_CHECKING:  # the heavy modules (sklearn, zenoh) load when the app runs, 
     from .gripper_client import GripperClient
     from .lab import EmulatedLab
 
-#: (object, state, has liquid): containers with and without liquid, a rigid dummy of a full bottle's weight, and a
-#: heavy object that slips in the grasp (the seed's tape dispenser: slip looks like sloshing)
+#: (object, state, has liquid): containers with and without liquid and a rigid dummy of a full bottle's weight.
+#: Not yet: the seed's heavy object that slips in the grasp (tape dispenser) — the scene has no such object.
 SUBJECTS = (("juice_bottle_a", "full_closed", True), ("juice_bottle_a", "empty_closed", False),
             ("juice_bottle_b", "full_closed", True), ("juice_bottle_b", "empty_closed", False),
             ("water_bottle", "full_closed", True), ("water_bottle", "empty_closed", False),
-            ("dummy", "", False), ("tape_dispenser", "", False))
+            ("dummy", "", False))
 SEED_RESULTS = {"liquid_recognition_sigma": 0.919, "liquid_recognition_sigma_weight": 0.985}
 ROLL = WristRoll(frequency_hz=0.6, amplitude_rad=0.6)
 LIFT_M = 0.08
