@@ -105,7 +105,8 @@ class Scene:
     gripper: GripperModel | None = None
     arm: ArmModel | None = None
     objects: list[ObjectInstance] = field(default_factory=list)
-    grasp_point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    grasp_point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # centre between the pads at build time
+    object_origin_m: tuple[float, float] = (0.0, 0.0)  # where the active object stands (base centre, floor)
 
     @property
     def object(self) -> ObjectInstance | None:
@@ -119,7 +120,7 @@ class Scene:
         obj = obj or self.object
         if obj is None:
             raise ValueError("scene has no object to place; add one with swap_object(name, state)")
-        gx, gy, _ = self.grasp_point_m
+        gx, gy = self.object_origin_m
         obj.place((gx + offset_m[0], gy + offset_m[1], 0.0), yaw_rad)
 
     def rotate_object(self, angle_rad: float) -> None:
@@ -145,6 +146,13 @@ class Scene:
         return {"gripper": self.gripper.name if self.gripper else "", "arm": "panda" if self.arm else "",
                 "objects": [{"name": o.name, "state": o.state, "instance": o.params["instance"]}
                             for o in self.objects]}
+
+
+def _grip_offset_y_m(obj: ObjectInstance | None) -> float:
+    """Books stand on a shelf: the hand waits in front of their spines (-y), not inside them."""
+    if obj is not None and obj.params.get("kind") == "bookshelf":
+        return -(float(obj.params["book_depth_m"]) / 2 + 0.05)
+    return 0.0
 
 
 def _grip_height_m(obj: ObjectInstance | None) -> float:
@@ -191,10 +199,11 @@ def build_scene(world: "World", spec: dict[str, Any]) -> Scene:
         g = GripperModel(world, gname, (0.0, 0.0, 1.0), orient, fixed=not spec.get("arm"))
         z = float(spec.get("gripper_height_m", _grip_height_m(scene.object)))
         off = _pad_centre_offset(g)
-        base = (-off[0], -off[1], z - off[2])
+        y0 = _grip_offset_y_m(scene.object)
+        base = (-off[0], y0 - off[1], z - off[2])
         g.set_pose(base, orient)
         scene.gripper = g
-        scene.grasp_point_m = (0.0, 0.0, z)
+        scene.grasp_point_m = (0.0, y0, z)
         arm_name = spec.get("arm", "") or ""
         if arm_name:
             if arm_name != "panda":
@@ -216,7 +225,8 @@ def build_scene(world: "World", spec: dict[str, Any]) -> Scene:
                 p.setCollisionFilterPair(arm.body, floor, la, -1, 0, physicsClientId=cl)
             off = _pad_centre_offset(g)
             scene.grasp_point_m = tuple(np.asarray(gp) + off)  # type: ignore[assignment]
+            scene.object_origin_m = (scene.grasp_point_m[0], scene.grasp_point_m[1] - y0)
             for o in scene.objects[:1]:  # stand the first object where the pads actually are
-                o.place((scene.grasp_point_m[0], scene.grasp_point_m[1], 0.0))
+                o.place((*scene.object_origin_m, 0.0))
             scene.arm = arm
     return scene
