@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from typing import Any
 
 #: subcommand modules, in the order ``touchstack --help`` lists them
 COMMAND_MODULES: tuple[str, ...] = (
@@ -21,19 +22,23 @@ COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
+def register_modules(sub: Any, modules: tuple[str, ...]) -> None:
+    """Let each module add its subcommand; a module that does not exist (yet) is skipped, a broken one raises."""
+    for mod in modules:
+        try:
+            m = importlib.import_module(mod)
+        except ModuleNotFoundError as e:
+            if e.name == mod:
+                continue
+            raise
+        m.register(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="touchstack",
         description="Tactile-manipulation stack: device drivers, emulated rigs, and apps over zenoh.")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for mod in COMMAND_MODULES:
-        try:
-            m = importlib.import_module(mod)
-        except ModuleNotFoundError as e:
-            if e.name == mod:  # subcommand not written yet
-                continue
-            raise
-        m.register(sub)
+    register_modules(parser.add_subparsers(dest="command", metavar="COMMAND"), COMMAND_MODULES)
     return parser
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib
 from typing import Any
 
 #: app modules; each adds one ``touchstack run <name>`` subcommand
@@ -18,15 +17,9 @@ APP_MODULES: tuple[str, ...] = (
 def register(sub: Any) -> None:
     p = sub.add_parser("run", help="run an application (touchstack run lists them)",
                        description="Run one of touchstack's applications against the rig or real devices.")
-    apps = p.add_subparsers(dest="app", metavar="APP")
-    for mod in APP_MODULES:
-        try:
-            m = importlib.import_module(mod)
-        except ModuleNotFoundError as e:
-            if e.name == mod:
-                continue
-            raise
-        m.register(apps)
+    from touchstack.apps.cli import register_modules
+
+    register_modules(p.add_subparsers(dest="app", metavar="APP"), APP_MODULES)
     p.set_defaults(func=lambda args: _list(p, args))
 
 
