@@ -167,6 +167,21 @@ def _grip_height_m(obj: ObjectInstance | None) -> float:
     return h / 2
 
 
+def _palm_clearance_y_m(world: "World", g: GripperModel, obj: ObjectInstance, clearance_m: float = 0.005) -> float:
+    """How far (+y, away from the approaching palm) the object must stand so the palm clears it by
+    ``clearance_m``: an object deeper than the fingers reach is gripped near its front, not pierced by the palm."""
+    y = 0.0
+    for _ in range(30):
+        obj.place((0.0, y, 0.0))
+        d = min((cp[8] for b in obj.bodies for cp in p.getClosestPoints(g.body, b, 0.05, linkIndexA=-1,
+                                                                          physicsClientId=world.client)),
+                default=1.0)
+        if d >= clearance_m - 1e-6:
+            return y
+        y += clearance_m - d
+    return y
+
+
 def _pad_centre_offset(g: GripperModel) -> np.ndarray:
     """Mean pad position relative to the gripper base, in world axes (gripper at its current pose)."""
     base = np.asarray(p.getBasePositionAndOrientation(g.body, physicsClientId=g.world.client)[0])
@@ -204,6 +219,9 @@ def build_scene(world: "World", spec: dict[str, Any]) -> Scene:
         g.set_pose(base, orient)
         scene.gripper = g
         scene.grasp_point_m = (0.0, y0, z)
+        if scene.object is not None and not spec.get("arm"):
+            scene.object_origin_m = (0.0, _palm_clearance_y_m(world, g, scene.object))
+            scene.place_object()
         arm_name = spec.get("arm", "") or ""
         if arm_name:
             if arm_name != "panda":

@@ -69,6 +69,9 @@ def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *
                                                                       "instance": instance}]})
         g = scene.gripper
         assert g is not None
+        if "jaw" not in g.actuators or not g.pads:
+            raise ValueError(f"gripper {gripper!r} has no sensed parallel jaw; squeeze with pr2, teensy or "
+                             "biotac_gripper")
         max_f = g.max_force_n
         if not 0 < force_n <= max_f:
             raise ValueError(f"--force {force_n} N is outside (0, {max_f}] N, the {gripper} gripper's limit")
