@@ -70,8 +70,10 @@ class Discretizer:
     def fit_pca(frames: Array, variance: float = VARIANCE_KEPT) -> tuple[Array, Array, Array]:
         x = np.asarray(frames, float)
         mu = x.mean(axis=0)
-        _, sv, vt = np.linalg.svd(x - mu, full_matrices=False)
-        var = sv ** 2
+        xc = x - mu
+        evals, evecs = np.linalg.eigh(xc.T @ xc)  # d x d covariance: cheap for long recordings
+        order = np.argsort(evals)[::-1]
+        var, vt = np.clip(evals[order], 0.0, None), evecs[:, order].T
         total = var.sum()
         r = 1 if total <= 0 else int(np.searchsorted(np.cumsum(var) / total, variance) + 1)
         r = min(r, len(var))

@@ -272,15 +272,17 @@ def tdc_time_constant(tdc: Array, frame_rate_hz: float = FRAME_RATE_HZ) -> float
 
 def poly_coefficients(y: Array, order: int = POLY_ORDER) -> Array:
     """Least-squares polynomial of ``order`` over normalised time u in [0, 1] (so EPs of different length compare);
-    coefficients in increasing power of u. Short segments are padded with zeros for the missing high orders."""
+    coefficients in increasing power of u. ``y`` may be (n,) or (n, k) (k columns fitted at once, result (order+1, k)).
+    Short segments are padded with zeros for the missing high orders."""
     y = np.asarray(y, float)
     n = len(y)
     if n == 0:
         raise ValueError("poly_coefficients got an empty segment")
     u = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
     deg = min(order, n - 1)
-    c = np.polynomial.polynomial.polyfit(u, y, deg) if deg > 0 else np.array([y.mean()])
-    return np.r_[c, np.zeros(order - deg)]
+    c = np.polynomial.polynomial.polyfit(u, y, deg) if deg > 0 else np.mean(y, axis=0, keepdims=True)
+    pad = np.zeros((order - deg,) + y.shape[1:])
+    return np.concatenate([np.atleast_1d(c).reshape((deg + 1,) + y.shape[1:]), pad])
 
 
 def robot_features(aperture_m: Array | None, height_m: Array | None) -> tuple[float, float, float]:
@@ -308,8 +310,11 @@ class ElectrodePCA:
         if x.ndim != 2 or x.shape[1] != N_ELECTRODES or len(x) < n_components + 1:
             raise ValueError(f"ElectrodePCA.fit needs (n >= {n_components + 1}, {N_ELECTRODES}) frames, got {x.shape}")
         mu = x.mean(axis=0)
-        _, s, vt = np.linalg.svd(x - mu, full_matrices=False)
-        var = s ** 2
+        # eigen-decomposition of the 19 x 19 covariance: same axes as an SVD of the frames, far cheaper for many frames
+        xc = x - mu
+        evals, evecs = np.linalg.eigh(xc.T @ xc)
+        order = np.argsort(evals)[::-1]
+        var, vt = np.clip(evals[order], 0.0, None), evecs[:, order].T
         # sign convention: largest loading positive, so refits on similar data give comparable coefficients
         comps = vt[:n_components].copy()
         comps *= np.sign(comps[np.arange(n_components), np.argmax(np.abs(comps), axis=1)])[:, None]
@@ -326,7 +331,7 @@ def finger_features(f: FingerSignals, pca: ElectrodePCA, frame_rate_hz: float = 
     comps = pca.transform(f.electrodes)
     return np.r_[pdc_features(f.pdc, frame_rate_hz), pac_features(f.pac, frame_rate_hz),
                  tac_area(f.tac, frame_rate_hz), tdc_time_constant(f.tdc, frame_rate_hz),
-                 *(poly_coefficients(comps[:, c]) for c in range(comps.shape[1]))]
+                 poly_coefficients(comps).T.ravel()]  # component-major: pc1 coef0..5, then pc2
 
 
 def phase_features(trial: TrialRecording, pca: ElectrodePCA) -> Array:
