@@ -63,13 +63,14 @@ class ExploreConfig:
     center_min_step_m: float = 0.0005
     max_center_tries: int = 10
     shift_speed_m_s: float = 0.02
-    tap_velocity_m_s: float = 0.08
+    tap_velocity_m_s: float = 0.05
     tap_open_m: float = 0.006  # the gripper opens by a small amount when the Tap completes
     #: squeeze: constant slow velocity to a PDC set point (the larger of the two fingers), back at the same speed
     squeeze_velocity_m_s: float = 0.01
     pdc_setpoint_counts: float = 150.0
     #: hold: close to this proportion of the squeeze depth, hold this long (seed: 10 s)
     hold_fraction: float = 0.5
+    min_depth_m: float = 0.0005
     hold_s: float = 10.0
     #: slides: a stronger contact (slow) and half of it (fast), over ``slide_m``
     slow_fraction: float = 0.7
@@ -112,7 +113,9 @@ class Explorer:
 
     @property
     def squeeze_depth_m(self) -> float:
-        return self.contact_aperture_m - self.setpoint_aperture_m
+        """How far the squeeze closed past first contact; at least ``min_depth_m`` so that a position-servoed grip on
+        a rigid object still presses (the servo's force comes from its position error)."""
+        return max(self.contact_aperture_m - self.setpoint_aperture_m, self.cfg.min_depth_m)
 
     @property
     def done(self) -> bool:

@@ -38,6 +38,7 @@ class Stage:
     scene: "Scene"
     _trajectory: _Trajectory | None = None
     _lift: tuple[float, float, np.ndarray, np.ndarray, float] | None = None  # start, duration, pos, orient, dz
+    _translate: tuple[float, float, np.ndarray, np.ndarray, np.ndarray] | None = None  # start, dur, pos, orient, d
     _home_q: np.ndarray | None = field(default=None)
 
     def __post_init__(self) -> None:
@@ -45,7 +46,7 @@ class Stage:
             self._home_q = self.scene.arm.joint_positions()
         self.world.on_pre_step(self._pre_step)
 
-    ACTIONS = ("place", "remove", "rotate", "lift", "wrist_trajectory", "home", "describe")
+    ACTIONS = ("place", "remove", "rotate", "lift", "wrist_trajectory", "home", "describe", "translate")
 
     def apply(self, action: str, params: dict[str, Any]) -> dict[str, Any]:
         if action not in self.ACTIONS:
@@ -68,6 +69,15 @@ class Stage:
             arm = self._arm()
             pos, orient = arm.hand_pose()
             self._lift = (t, float(params.get("duration_s", 1.0)), pos, orient, float(params["height_m"]))
+        elif action == "translate":
+            # move the hand by offset_m (world x, y, z) in a straight line over duration_s: seed 001's centring shift
+            # along the closing axis and its slides down the object at a set speed
+            arm = self._arm()
+            pos, orient = arm.hand_pose()
+            d = np.asarray(params["offset_m"], dtype=float)
+            if d.shape != (3,):
+                raise ValueError("translate: offset_m must be [dx, dy, dz] in metres")
+            self._translate = (t, float(params.get("duration_s", 1.0)), pos, orient, d)
         elif action == "wrist_trajectory":
             self._arm()
             pts = np.asarray(params["points"], dtype=float)
@@ -84,6 +94,7 @@ class Stage:
         if self.scene.arm is not None:
             d["wrist_angle_rad"] = self.scene.arm.wrist_angle_rad
             d["trajectory_running"] = self._trajectory is not None
+            d["hand_position_m"] = [float(v) for v in self.scene.arm.hand_pose()[0]]
         return d
 
     def _aim_gripper(self, obj: Any) -> None:
@@ -108,6 +119,7 @@ class Stage:
     def _go_home(self) -> None:
         self._trajectory = None
         self._lift = None
+        self._translate = None
         if self.scene.arm is not None and self._home_q is not None:
             self.scene.arm.reset_joint_positions(self._home_q)
 
@@ -122,6 +134,13 @@ class Stage:
                 arm.move_hand(tuple(pos0 + np.array([0.0, 0.0, dz * a])), tuple(orient0), speed_scale=0.5)
             if a >= 1.0:
                 self._lift = None
+        if self._translate is not None:
+            start, dur, pos0, orient0, d = self._translate
+            a = min(1.0, (t - start) / dur) if dur > 0 else 1.0
+            if a >= 1.0 or self.world.steps % 10 == 0:
+                arm.move_hand(tuple(pos0 + d * a), tuple(orient0), speed_scale=0.5)
+            if a >= 1.0:
+                self._translate = None
         if self._trajectory is not None:
             angle = self._trajectory.at(t)
             if angle is None:
