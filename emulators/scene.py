@@ -183,9 +183,15 @@ def _palm_clearance_y_m(world: "World", g: GripperModel, obj: ObjectInstance, cl
 
 
 def _pad_centre_offset(g: GripperModel) -> np.ndarray:
-    """Mean pad position relative to the gripper base, in world axes (gripper at its current pose)."""
-    base = np.asarray(p.getBasePositionAndOrientation(g.body, physicsClientId=g.world.client)[0])
-    pads = [pad.pose()[0] for pad in g.pads.values()]
+    """Mean position of the faces that close on the object (the gripper's ``grasp_links``, default its sensor
+    pads) relative to the gripper base, in world axes (gripper at its current pose)."""
+    cl = g.world.client
+    base = np.asarray(p.getBasePositionAndOrientation(g.body, physicsClientId=cl)[0])
+    if "grasp_links" in g.spec:
+        pads = [np.asarray(p.getLinkState(g.body, g.link_index[n], physicsClientId=cl)[4])
+                for n in g.spec["grasp_links"]]
+    else:
+        pads = [pad.pose()[0] for pad in g.pads.values()]
     return (np.mean(pads, axis=0) if pads else base) - base
 
 

@@ -85,8 +85,10 @@ def _parallel_fingers(u: _Urdf, cfg: dict[str, Any], b: dict[str, Any]) -> None:
     palm_h = b["palm_m"][2]
     fin, pad = b["finger"], b["pad"]
     half = b["opening_m"] / 2
-    fy = fin.get("y_m", 0.0)
     for side, sx, yaw in (("l", -1.0, 0.0), ("r", 1.0, math.pi)):
+        # the right finger's frame is the left's turned by pi about z: its local y is the gripper's -y, so an offset
+        # across the finger (y_m) flips sign there to put both jaws' parts at the same gripper y (mirror in x only)
+        fy = -sx * fin.get("y_m", 0.0) + 0.0  # (+ 0.0 writes 0, not -0, for fingers on the centre line)
         u.joint(f"jaw_{side}", "prismatic", "palm", f"finger_{side}", (sx * (half + pad["thickness_m"]), 0, 0),
                 (0, 0, yaw), (1, 0, 0), 0.0, half, 2 * cfg["max_force_n"], 0.5, b.get("joint_damping", 0.0))
         box = (fin["thickness_m"], fin["width_m"], fin["length_m"])
@@ -98,7 +100,7 @@ def _parallel_fingers(u: _Urdf, cfg: dict[str, Any], b: dict[str, Any]) -> None:
         if b["kind"] == "soft":
             sf, bp = b["soft_finger"], b["bubble_pad"]
             x0 = pad["thickness_m"] - sf["setback_m"] - bp["thickness_m"]
-            u.joint(f"soft_{side}", "revolute", f"finger_{side}", f"softfinger_{side}", (x0, sf["y_m"], palm_h / 2),
+            u.joint(f"soft_{side}", "revolute", f"finger_{side}", f"softfinger_{side}", (x0, -sx * sf["y_m"], palm_h / 2),
                     (0, 0, 0), (0, 1, 0), 0.0, 1.2, 3.0, 6.0, b.get("joint_damping", 0.0))
             u.link(f"softfinger_{side}", sf["mass_kg"], (sf["thickness_m"], sf["width_m"], sf["length_m"]),
                    (-sf["thickness_m"] / 2, 0, sf["length_m"] / 2), rgba="0.3 0.7 0.9 1")

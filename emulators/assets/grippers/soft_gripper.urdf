@@ -15,13 +15,13 @@
   </joint>
   <link name="finger_l">
     <contact><lateral_friction value="1.1"/><spinning_friction value="0.001"/></contact>
-    <inertial><origin xyz="-0.005 -0.025 0.05"/><mass value="0.05"/><inertia ixx="2.41667e-05" ixy="0" ixz="0" iyy="2.08333e-05" iyz="0" izz="4.16667e-06"/></inertial>
-    <visual><origin xyz="-0.005 -0.025 0.05"/><geometry><box size="0.01 0.03 0.07"/></geometry><material name="m_finger_l"><color rgba="0.6 0.6 0.65 1"/></material></visual>
-    <collision><origin xyz="-0.005 -0.025 0.05"/><geometry><box size="0.01 0.03 0.07"/></geometry></collision>
+    <inertial><origin xyz="-0.005 0.025 0.05"/><mass value="0.05"/><inertia ixx="2.41667e-05" ixy="0" ixz="0" iyy="2.08333e-05" iyz="0" izz="4.16667e-06"/></inertial>
+    <visual><origin xyz="-0.005 0.025 0.05"/><geometry><box size="0.01 0.03 0.07"/></geometry><material name="m_finger_l"><color rgba="0.6 0.6 0.65 1"/></material></visual>
+    <collision><origin xyz="-0.005 0.025 0.05"/><geometry><box size="0.01 0.03 0.07"/></geometry></collision>
   </link>
   <joint name="pad_l_mount" type="fixed">
     <parent link="finger_l"/><child link="pad_l"/>
-    <origin xyz="0.002 -0.025 0.056" rpy="0 0 0"/>
+    <origin xyz="0.002 0.025 0.056" rpy="0 0 0"/>
   </joint>
   <link name="pad_l">
     <contact><lateral_friction value="1.1"/><spinning_friction value="0.001"/></contact>
@@ -31,7 +31,7 @@
   </link>
   <joint name="soft_l" type="revolute">
     <parent link="finger_l"/><child link="softfinger_l"/>
-    <origin xyz="-0.012 0.025 0.015" rpy="0 0 0"/>
+    <origin xyz="-0.012 -0.025 0.015" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="0" upper="1.2" effort="3" velocity="6"/>
     <dynamics damping="0.5" friction="0"/>
