@@ -257,6 +257,8 @@ class GripperModel:
                 raise ValueError(f"gripper {name}: actuator {aname} names joint {e.args[0]!r}, not in "
                                  f"{self.spec['urdf']} ({', '.join(self.joints)})") from None
             self.actuators[aname] = Actuator(aname, t, js, opening0)
+            if t.get("linkage", False):
+                self._couple(aname, js)
         self.pads: dict[str, PadModel] = {}
         for pname, t in self.spec.get("pads", {}).items():
             geom = PadGeometry.from_table(pname, t)
@@ -264,6 +266,22 @@ class GripperModel:
                 raise ValueError(f"gripper {name}: pad {pname} is on link {geom.link!r}, not in {self.spec['urdf']}")
             self.pads[pname] = PadModel(pname, geom, self, links[geom.link])
         self._attach: int | None = None
+
+    def _couple(self, aname: str, joints: list[Joint]) -> None:
+        """A linkage (one motor through gears or a rack): the joints move alike, whatever the contacts do. Without
+        it two force-capped joint motors let an item and both jaws slide along the closing axis as one, pushed by
+        any imbalance, until a jaw runs past its stop and the item is ejected."""
+        if len(joints) != 2:
+            raise ValueError(f"gripper {self.name}: actuator {aname} linkage needs 2 joints, has {len(joints)}")
+        a, b = joints
+        r = self.actuators[aname].ratios
+        cl = self.world.client
+        c = p.createConstraint(self.body, a.index, self.body, b.index, p.JOINT_GEAR, (1, 0, 0), (0, 0, 0), (0, 0, 0),
+                               physicsClientId=cl)
+        # gear: qd_a + ratio·qd_b = 0, so ratio = -r_a/r_b keeps the actuator's ratios; the linkage is far stronger
+        # than the motors (10x the joints' hardware limit)
+        p.changeConstraint(c, gearRatio=-float(r[0] / r[1]), maxForce=10.0 * max(a.max_force, b.max_force, 1.0),
+                           physicsClientId=cl)
 
     @property
     def jaw(self) -> Actuator:
