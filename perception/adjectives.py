@@ -14,6 +14,12 @@ validation F1, the metric the seed reports. Class imbalance: balanced class weig
 
 A fitted linear kernel SVM collapses to a weight vector over the standardised features, so models save as small
 arrays. Pure numpy/sklearn.
+
+Caveat for estimates made inside the published training file (``nested_evaluate``): its dynamic features are HMM
+log-likelihoods from HMMs that were (as far as the data show) trained on that file's own positive trials. For crinkly,
+whose only training positive is one object, the positives' log-likelihoods sit far above every negative's (first
+feature: mean -18 vs -87), as in-sample scores do. Objects carved out of the file are therefore not unseen by the
+HMMs, so nested dynamic/combined/MKL scores are optimistic; the static features carry no such leak.
 """
 
 from __future__ import annotations
@@ -179,6 +185,8 @@ class TrainConfig:
     seed: int = 0
     log_static: bool = True
     log_dynamic: bool = False
+    smooth_c: int = 0  # half-width (grid steps) of the neighbourhood averaging of CV scores along C
+    smooth_thresholds: int = 0  # ... and along the threshold
 
 
 def f1_at_thresholds(dec: Array, y: NDArray, thr: Array) -> Array:
@@ -272,6 +280,12 @@ def train_adjective(name: str, data: AdjectiveData, cfg: TrainConfig = TrainConf
                 m = _fit_svc(k[np.ix_(tr, tr)], y[tr], c)
                 score[i, j] += f1_at_thresholds(m.decision_function(k[np.ix_(te, tr)]), y[te], thr)
     score /= len(folds)
+    if cfg.smooth_c or cfg.smooth_thresholds:
+        # average each grid point with its neighbours along C and threshold: the winner of a noisy grid is then a
+        # point that is good over a neighbourhood, not a lucky spike (a guard against the winner's curse)
+        from scipy.ndimage import uniform_filter
+
+        score = uniform_filter(score, size=(1, 2 * cfg.smooth_c + 1, 2 * cfg.smooth_thresholds + 1), mode="nearest")
     models: dict[str, LinearAdjectiveModel] = {}
     for kind in kinds:
         ia = [grid_a.index(a) for a in a_values(kind, cfg, ps, pd)]

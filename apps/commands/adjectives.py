@@ -197,6 +197,8 @@ def cmd_nested(args: argparse.Namespace) -> int:
     for k, v in res["means"].items():
         print(f"  {k:<9} P {v['precision']:.3f}  R {v['recall']:.3f}  F1 {v['f1']:.3f}  "
               f"(sd {res['f1_sd_over_repeats'][k]:.3f})   seed F1 {res['seed_table8'][k]['f1']:.2f}")
+    print("note: the published dynamic features come from HMMs trained on the file's own positives, so objects held\n"
+          "out here were seen by those HMMs: dynamic/combined/MKL estimates are optimistic, static ones are not.")
     return 0
 
 
