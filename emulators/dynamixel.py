@@ -121,6 +121,7 @@ class ServoModel:
         self.mem = self.table.initial_memory()
         self.temp_c = self.ambient_c
         self.voltage_v = 12.0
+        self.voltage_reading_v = 12.0
         self.hw_error = 0  # 2.0 Hardware Error Status bits (1.0: the matching status bits)
         self.overload_s = 0.0
         self.current_a = 0.0
@@ -381,9 +382,11 @@ class ServoModel:
         default = self._item("position_p_gain").initial or 850
         return max(self.get("position_p_gain"), 1) / float(default)
 
-    def sense(self, t_s: float, dt: float, supply_v: float) -> None:
-        """After a physics step: present values, heat, voltage and the error flags."""
+    def sense(self, t_s: float, dt: float, supply_v: float, reading_noise_v: float = 0.0) -> None:
+        """After a physics step: present values, heat, voltage and the error flags. ``supply_v`` drives the motor;
+        the firmware's voltage reading (register, limit check) adds ``reading_noise_v`` to it."""
         self.voltage_v = supply_v
+        self.voltage_reading_v = supply_v + reading_noise_v
         self._sense()
         stall = self.table.stall_torque_nm
         kt = stall / float(self.table.facts["stall_current_a"])
@@ -406,7 +409,7 @@ class ServoModel:
         elif self.protocol == 1:
             err &= ~0x04  # 1.0 reports the present condition
         vmin, vmax = self.get("min_voltage_limit") * 0.1, self.get("max_voltage_limit") * 0.1
-        if not vmin <= supply_v <= vmax:
+        if not vmin <= self.voltage_reading_v <= vmax:
             err |= 0x01
         elif self.protocol == 1:
             err &= ~0x01
@@ -437,7 +440,7 @@ class ServoModel:
             kt = t.stall_torque_nm / float(t.facts["stall_current_a"])
             self.set("present_current", int(round(self.torque_nm / kt / 0.00269)))
         volt_it = t.item("present_voltage")
-        self.set(volt_it.name, int(round(self.voltage_v * 10)))
+        self.set(volt_it.name, int(round(self.voltage_reading_v * 10)))
         self.set("present_temperature", max(0, min(255, int(round(self.temp_c)))))
         if t.has("realtime_tick"):
             self.set("realtime_tick", int(t_s * 1000) % 32768)
@@ -549,10 +552,12 @@ class DynamixelBusEmulator(DeviceEmulator):
     def _post(self, t_s: float) -> None:
         b = self.bus_phys
         current = sum(s.current_a for s in self.servos)
+        # the noise is the servos' voltage measurement, not the motor supply: fed into the torque cap, white noise
+        # at the physics rate shook a stalled jaw by a velocity LSB, so a squeeze never read as at rest
         noise = float(self.ctx.rng.normal(0.0, float(b["voltage_noise_v"])))
-        supply = float(b["supply_v"]) - current * float(b["supply_resistance_ohm"]) + noise
+        supply = float(b["supply_v"]) - current * float(b["supply_resistance_ohm"])
         for s in self.servos:
-            s.sense(t_s, self.world.dt_s, supply)
+            s.sense(t_s, self.world.dt_s, supply, noise)
 
     def step(self, t_s: float) -> None:
         self._flush(t_s)
