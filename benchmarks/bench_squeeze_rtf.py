@@ -46,7 +46,9 @@ def trial(sensors: int, duration_s: float, sensor_hz: float, iterations: int = 5
     cpu = time.process_time() - c0
     steps = len(r.t_s)
     return {"real_time_factor": r.real_time_factor, "wall_us_per_step": duration_s / r.real_time_factor / steps * 1e6,
-            "cpu_us_per_step_incl_setup": cpu / steps * 1e6}
+            "cpu_us_per_step_incl_setup": cpu / steps * 1e6,
+            # sim time over this process's CPU time: what the trial would reach with a core to itself
+            "cpu_real_time_factor": duration_s / cpu}
 
 
 def machine() -> dict[str, Any]:
@@ -95,10 +97,12 @@ def main() -> None:
     print(f"baseline: bare world step {base_wall:.1f} µs wall ({base_cpu:.1f} µs CPU)")
     print(f"trial: {a.duration:g} s squeeze of water_bottle/full_open at 20 N by the PR2 gripper, 1 kHz physics, "
           f"best of {a.repeat}")
-    print(f"{'solver it':>9} {'sensors':>8} {'at Hz':>7} {'RTF':>7} {'µs/step':>9} {'× bare step':>12}")
+    print(f"{'solver it':>9} {'sensors':>8} {'at Hz':>7} {'RTF':>7} {'CPU RTF':>8} {'µs/step':>9} {'× bare step':>12}")
     for r in rows:
         print(f"{r['solver_iterations']:>9} {r['sensors']:>8} {r['sensor_hz']:>7g} {r['real_time_factor']:>7.1f} "
-              f"{r['wall_us_per_step']:>9.1f} {r['step_cost_vs_bare_step']:>12.1f}")
+              f"{r['cpu_real_time_factor']:>8.1f} {r['wall_us_per_step']:>9.1f} {r['step_cost_vs_bare_step']:>12.1f}")
+    print("RTF: simulated / wall time; CPU RTF: simulated / this process's CPU time (setup included), what the "
+          "trial reaches with a core to itself; × bare step: wall cost per step over the baseline's")
 
 
 if __name__ == "__main__":
