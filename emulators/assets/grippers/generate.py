@@ -101,7 +101,7 @@ def _parallel_fingers(u: _Urdf, cfg: dict[str, Any], b: dict[str, Any]) -> None:
             sf, bp = b["soft_finger"], b["bubble_pad"]
             x0 = pad["thickness_m"] - sf["setback_m"] - bp["thickness_m"]
             u.joint(f"soft_{side}", "revolute", f"finger_{side}", f"softfinger_{side}", (x0, -sx * sf["y_m"], palm_h / 2),
-                    (0, 0, 0), (0, 1, 0), 0.0, 1.2, 3.0, 6.0, b.get("joint_damping", 0.0))
+                    (0, 0, 0), (0, 1, 0), 0.0, 1.2, 3.0, 6.0, sf.get("joint_damping", b.get("joint_damping", 0.0)))
             u.link(f"softfinger_{side}", sf["mass_kg"], (sf["thickness_m"], sf["width_m"], sf["length_m"]),
                    (-sf["thickness_m"] / 2, 0, sf["length_m"] / 2), rgba="0.3 0.7 0.9 1")
             bz = sf["length_m"] - bp["from_tip_m"] - bp["length_m"] / 2

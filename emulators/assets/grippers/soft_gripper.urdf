@@ -34,7 +34,7 @@
     <origin xyz="-0.012 -0.025 0.015" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="0" upper="1.2" effort="3" velocity="6"/>
-    <dynamics damping="0.5" friction="0"/>
+    <dynamics damping="0.02" friction="0"/>
   </joint>
   <link name="softfinger_l">
     <contact><lateral_friction value="1.1"/><spinning_friction value="0.001"/></contact>
@@ -80,7 +80,7 @@
     <origin xyz="-0.012 0.025 0.015" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="0" upper="1.2" effort="3" velocity="6"/>
-    <dynamics damping="0.5" friction="0"/>
+    <dynamics damping="0.02" friction="0"/>
   </joint>
   <link name="softfinger_r">
     <contact><lateral_friction value="1.1"/><spinning_friction value="0.001"/></contact>
