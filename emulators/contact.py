@@ -159,10 +159,13 @@ def _kinematics(client: int, body: int, link: int) -> tuple[np.ndarray, np.ndarr
     return np.asarray(com), np.asarray(lin), np.asarray(ang)
 
 
-def _point_velocity(kin: tuple[np.ndarray, np.ndarray, np.ndarray], point: np.ndarray) -> np.ndarray:
-    com, lin, w = kin
-    r = point - com
-    return lin + np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0]])
+def _cross(w: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """w × r for a 3-vector w and rows r (np.cross costs ~20 µs on arrays this small)."""
+    out = np.empty_like(r)
+    out[:, 0] = w[1] * r[:, 2] - w[2] * r[:, 1]
+    out[:, 1] = w[2] * r[:, 0] - w[0] * r[:, 2]
+    out[:, 2] = w[0] * r[:, 1] - w[1] * r[:, 0]
+    return out
 
 
 def pad_normal_force_n(world: "World", body: int, link: int) -> float:
@@ -170,34 +173,46 @@ def pad_normal_force_n(world: "World", body: int, link: int) -> float:
     return float(sum(cp[9] for cp in p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=world.client)))
 
 
+def _vel_at(kin: tuple[Any, Any, Any], pt: tuple[float, float, float]) -> tuple[float, float, float]:
+    """Velocity of the point ``pt`` of a body with (centre of mass, linear, angular) velocity ``kin``."""
+    (cx, cy, cz), (vx, vy, vz), (wx, wy, wz) = kin
+    rx, ry, rz = pt[0] - cx, pt[1] - cy, pt[2] - cz
+    return vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx
+
+
 def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
-    """All contact points of the pad link ``(body, link)`` after the last physics step."""
+    """All contact points of the pad link ``(body, link)`` after the last physics step.
+
+    Plain-float arithmetic per point: with the few points a pad has, numpy's per-call overhead would dominate."""
     cl = world.client
-    pts = p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=cl)
+    pts = [cp for cp in p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=cl) if cp[9] > 0.0]
     if not pts:
         return []
     s = p.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=cl)
-    rot = np.asarray(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
-    origin = np.asarray(s[4])
-    pad_kin = (np.asarray(s[0]), np.asarray(s[6]), np.asarray(s[7]))
-    kins: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    r = p.getMatrixFromQuaternion(s[5])  # row-major 3x3; pad axes are its columns
+    ox, oy, oz = s[4]
+    pad_kin = (s[0], s[6], s[7])
+    kins: dict[tuple[int, int], tuple[Any, Any, Any]] = {}
     out: list[Contact] = []
     for cp in pts:
-        fn = float(cp[9])
-        if fn <= 0.0:
-            continue
         other, olink = int(cp[2]), int(cp[4])
-        pa = np.asarray(cp[5])
-        local = rot.T @ (pa - origin)
-        n = np.asarray(cp[7])  # on B (the object), pointing B → A: into the pad
-        fric = -(cp[10] * np.asarray(cp[11]) + cp[12] * np.asarray(cp[13]))  # force of the object on the pad
-        if (other, olink) not in kins:
-            kins[(other, olink)] = _kinematics(cl, other, olink)
-        v_rel = _point_velocity(kins[(other, olink)], np.asarray(cp[6])) - _point_velocity(pad_kin, pa)
-        v_rel = v_rel - n * float(v_rel @ n)
+        pa, pb, n = cp[5], cp[6], cp[7]  # n: on B (the object), pointing B → A: into the pad
+        dx, dy, dz = pa[0] - ox, pa[1] - oy, pa[2] - oz
+        u = r[2] * dx + r[5] * dy + r[8] * dz  # pad z: along the finger
+        v = r[1] * dx + r[4] * dy + r[7] * dz  # pad y: across it
+        l1, d1, l2, d2 = cp[10], cp[11], cp[12], cp[13]
+        fric = (-(l1 * d1[0] + l2 * d2[0]), -(l1 * d1[1] + l2 * d2[1]), -(l1 * d1[2] + l2 * d2[2]))
+        key = (other, olink)
+        if key not in kins:
+            k = _kinematics(cl, other, olink)
+            kins[key] = (tuple(k[0]), tuple(k[1]), tuple(k[2]))
+        vo, vp = _vel_at(kins[key], pb), _vel_at(pad_kin, pa)
+        rel = (vo[0] - vp[0], vo[1] - vp[1], vo[2] - vp[2])
+        dn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2]
+        slip = (rel[0] - dn * n[0], rel[1] - dn * n[1], rel[2] - dn * n[2])
         info = world.body_info(other)
-        mat = getattr(info, "material", None)
-        out.append(Contact(pa, local[[2, 1]], n, fn, fric, v_rel, other, olink, mat, info))
+        out.append(Contact(np.array(pa), np.array((u, v)), np.array(n), float(cp[9]), np.array(fric),
+                           np.array(slip), other, olink, getattr(info, "material", None), info))
     return out
 
 
@@ -289,7 +304,8 @@ class ThermalSkin:
 
     def step(self, dt_s: float, contact_area_m2: float, material: Material | None,
              object_c: float | None = None) -> float:
-        """Advance ``dt_s``; returns the skin temperature (°C). ``heat_flow_w`` holds the flow into the object."""
+        """Advance ``dt_s``; returns the skin temperature (°C). ``heat_flow_w`` holds the flow into the object.
+        ``object_c``: the touched surface's temperature (``ObjectInstance.temperature_c``), default ambient."""
         t_obj = self.ambient_c if object_c is None else object_c
         q = 0.0
         if contact_area_m2 > 0 and material is not None:

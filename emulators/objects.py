@@ -164,6 +164,11 @@ class ObjectInstance:
         return list(self.params.get("labels", []))
 
     @property
+    def temperature_c(self) -> float:
+        """Surface temperature (°C) for thermal contact; room temperature unless the data file says otherwise."""
+        return float(self.params.get("temperature_c", 22.0))
+
+    @property
     def mass_kg(self) -> float:
         cl = self.world.client
         return float(sum(p.getDynamicsInfo(b, i, physicsClientId=cl)[0]
