@@ -13,10 +13,12 @@ from touchstack.apps.gripper_client import GripperClient
 from touchstack.apps.lab import EmulatedLab
 
 
-@pytest.fixture(scope="module")
-def lab_client():  # type: ignore[no-untyped-def]
-    prof = load_profile("teensy")
-    with EmulatedLab(prof.rig, seed=1, device_options=prof.options) as lab:
+@pytest.fixture(scope="module", params=["teensy"])
+def lab_client(request):  # type: ignore[no-untyped-def]
+    """The emulated lab of one gripper profile (``teensy`` unless a test parametrizes it indirectly)."""
+    prof = load_profile(request.param)
+    with EmulatedLab(prof.rig, seed=1, device_options=prof.options,
+                     serve_only=list(prof.serve_only) if prof.serve_only else None) as lab:
         assert lab.session is not None
         client = GripperClient(lab.session, lab.rig, prof.gripper, prof.force)
         yield lab, client, prof
@@ -42,11 +44,18 @@ def test_switching_controller_limits_impact_force(lab_client) -> None:  # type: 
     assert force.peak_force_n > 1.10 * force.steady_force_n
 
 
+@pytest.mark.parametrize("lab_client", ["teensy", "soft"], indirect=True)
 def test_container_trial_gives_the_six_features(lab_client) -> None:  # type: ignore[no-untyped-def]
+    # the same app on seed 002's tactile fingers and on seed 004's MX-28 jaw (force from the servo's load)
     lab, client, prof = lab_client
     out = _grasp(lab, client, prof, "water_bottle", "empty_open", TrialConfig(force_n=20.0), yaw_rad=0.7)
     assert out.features is not None, out.error
     f = out.features
-    assert 0.05 < f.p_first_m < 0.08  # a 65 mm bottle
+    assert 0.06 < f.p_first_m < 0.07  # first contact at the 65 mm bottle's width, not where the approach began
     assert f.p_steady_m < f.p_first_m and f.dt_s > 0 and f.f_steady_n > 0
     assert np.all(np.isfinite(f.vector()))
+    # the full closed bottle (liquid and a gas spring) yields least, and the fingers neither pass it nor eject it
+    full = _grasp(lab, client, prof, "water_bottle", "full_closed", TrialConfig(force_n=20.0))
+    assert full.features is not None, full.error
+    assert 0.06 < full.features.p_steady_m <= full.features.p_first_m < 0.07
+    assert full.features.p_first_m - full.features.p_steady_m < 0.5 * (f.p_first_m - f.p_steady_m)
