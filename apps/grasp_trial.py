@@ -23,7 +23,8 @@ ControllerName = Literal["hybrid", "force", "velocity"]
 class TrialConfig:
     controller: ControllerName = "hybrid"
     force_n: float = 20.0
-    approach_velocity_m_s: float = 0.02
+    #: seed 000 closes "slowly" until contact: the impact then adds little to the probing force
+    approach_velocity_m_s: float = 0.01
     contact_threshold_n: float = 0.3
     rest_velocity_m_s: float = 0.001
     #: the fingers count as at rest after |ṗ| < rest_velocity for this long (device time)
@@ -116,6 +117,9 @@ def run_trial(client: GripperClient, cfg: TrialConfig, open_m: float, *, keep_gr
         except NoContactError as e:
             error = str(e)
     sim = float(sig["t_s"][-1] - sig["t_s"][0]) if len(sig["t_s"]) > 1 else 0.0
-    tail = f[-max(1, len(f) // 10):].mean(axis=1) if f.size else np.zeros(1)
-    steady = features.f_steady_n if features is not None else float(np.median(tail))
+    # the sensed probe: the median over the rest window the trial ended with (one sample would carry the taxels'
+    # noise and the object's settling into the ratio)
+    t = sig["t_s"]
+    window = t >= (t[-1] - cfg.rest_window_s - cfg.hold_s) if len(t) else np.zeros(0, bool)
+    steady = float(np.median(f[window].mean(axis=1))) if f.size and window.any() else 0.0
     return TrialOutcome(features, peak, steady, sig, sim, switch_latency, cmd_lat, error)

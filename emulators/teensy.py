@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+import pybullet as pb
 
 from touchstack.drivers.teensy import codec as c
 
@@ -771,8 +772,16 @@ class ScenePlant:
     velocity drive) and the two pads' per-taxel contact forces (left pad = finger A, right = finger B; taxel i runs
     from the palm to the tip). A rig drift fault (``ctx.faults.drift``, N) adds to every taxel's force."""
 
-    def __init__(self, gripper: Any, ctx: EmulatorContext) -> None:
+    def __init__(self, gripper: Any, ctx: EmulatorContext, reflected_mass_kg: float = 0.0) -> None:
         self.jaw = gripper.jaw
+        if reflected_mass_kg > 0.0:
+            # The rotor's inertia reflected through the gearhead moves with the fingers: it is carried as finger
+            # mass, half on each, so pybullet's contact solver turns its momentum into the impact a drive that
+            # arrives fast delivers above its force limit (seed 000 Fig. 6), with no extra model here.
+            for j in self.jaw.joints:
+                m0 = pb.getDynamicsInfo(j.body, j.index, physicsClientId=ctx.world.client)[0]
+                pb.changeDynamics(j.body, j.index, mass=m0 + reflected_mass_kg / len(self.jaw.joints),
+                                 physicsClientId=ctx.world.client)
         pads = gripper.pads
         if "left" not in pads or "right" not in pads or any(pads[k].geometry.n_taxels != c.TAXELS_PER_FINGER
                                                             for k in ("left", "right")):
@@ -832,7 +841,9 @@ class TeensyGripperEmulator(DeviceEmulator):
         if gripper is None:
             raise ValueError(f"teensy-gripper {self.ctx.name}: the rig has no scene gripper; set [scene] gripper = "
                              '"teensy" in the rig file')
-        return ScenePlant(gripper, self.ctx)
+        mp = self.params["motor"]
+        reflected = mp.get("rotor_inertia_kg_m2", 0.0) * (mp["gear_ratio"] / (2.0 * mp["pinion_radius_m"])) ** 2
+        return ScenePlant(gripper, self.ctx, reflected)
 
     def start(self) -> None:
         link = self.ctx.link
