@@ -185,8 +185,8 @@ class TrainConfig:
     seed: int = 0
     log_static: bool = True
     log_dynamic: bool = False
-    smooth_c: int = 0  # half-width (grid steps) of the neighbourhood averaging of CV scores along C
-    smooth_thresholds: int = 0  # ... and along the threshold
+    smooth_c: int = 1  # half-width (grid steps) of the neighbourhood averaging of CV scores along C
+    smooth_thresholds: int = 2  # ... and along the threshold
 
 
 def f1_at_thresholds(dec: Array, y: NDArray, thr: Array) -> Array:
