@@ -9,7 +9,8 @@ training trials) and the dynamic HMM features (§5.2; HMMs on the training posit
 classifiers (static, dynamic, combined, MKL) trained with every hyperparameter by object-wise CV inside the training
 objects, and scored on the held-out objects. The report (``--out``): report.md with P/R/F1 tables per adjective and
 means beside the seed's Table 8, the PCA plot of the objects in the static feature space (Fig. 8, fig8_static_pca.png),
-and the recorded features in the PHAC-2 key layout (features.npz, usable with ``touchstack adjectives``).
+the recorded features in the PHAC-2 key layout (features.npz, usable with ``touchstack adjectives``) and the raw
+trials (recordings.npz; ``--from-recordings`` reruns the learning on them without the rig).
 
 Default: 2 trials per object (a few minutes on 2 cores); ``--trials-per-object 10`` is the seed's count.
 """
@@ -66,10 +67,41 @@ def haptic_objects() -> dict[str, list[str]]:
 
 
 def usable_adjectives(objects: dict[str, list[str]]) -> list[str]:
-    """Adjectives with at least two positive and two negative objects (an object-wise split needs one of each on
-    both sides)."""
+    """Adjectives the nested object-wise evaluation can score: at least two positive objects (one held out, the
+    other's trials split by the inner CV) and three negative ones (one held out, two left for the inner CV's rule)."""
     names = sorted({a for labels in objects.values() for a in labels})
-    return [a for a in names if 2 <= sum(a in v for v in objects.values()) <= len(objects) - 2]
+    return [a for a in names if 2 <= sum(a in v for v in objects.values()) <= len(objects) - 3]
+
+
+def save_recordings(path: Path, trials: list[Trial]) -> None:
+    """The raw trials (BioTac counts, states, aperture, height) so learning can be rerun without the rig."""
+    arrays: dict[str, Any] = {}
+    meta = []
+    for i, t in enumerate(trials):
+        r = t.rec
+        arrays.update({f"t{i}__t_s": r.t_s, f"t{i}__frames": r.frames, f"t{i}__state": r.state.astype(str),
+                       f"t{i}__aperture_m": r.aperture_m, f"t{i}__height_m": r.height_m})
+        meta.append({"obj": t.obj, "index": t.index, "labels": list(t.labels), "offset_m": t.offset_m,
+                     "n_precontact": r.n_precontact, "centre_tries": r.centre_tries, "centred": r.centred,
+                     "squeeze_depth_m": r.squeeze_depth_m, "failures": r.failures, "sim_s": r.sim_s,
+                     "bt_clock_ratio": r.bt_clock_ratio})
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez_compressed(path, **arrays)
+
+
+def load_recordings(path: Path) -> list[Trial]:
+    from .adjective_trial import ExploreRecording
+
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        out = []
+        for i, m in enumerate(meta):
+            rec = ExploreRecording(z[f"t{i}__t_s"], z[f"t{i}__frames"], z[f"t{i}__state"], z[f"t{i}__aperture_m"],
+                                   z[f"t{i}__height_m"], int(m["n_precontact"]), int(m["centre_tries"]),
+                                   bool(m["centred"]), float(m["squeeze_depth_m"]), list(m["failures"]),
+                                   float(m["sim_s"]), float(m["bt_clock_ratio"]))
+            out.append(Trial(m["obj"], int(m["index"]), tuple(m["labels"]), float(m["offset_m"]), rec))
+    return out
 
 
 # ---------------------------------------------------------------- recording
@@ -84,7 +116,7 @@ def record(args: argparse.Namespace, objects: dict[str, list[str]]) -> tuple[lis
     from .lab import EmulatedLab
 
     rng = np.random.default_rng(args.seed)
-    cfg = ExploreConfig(hold_s=args.hold_s)
+    cfg = ExploreConfig(hold_s=args.hold_s, slide_m=args.slide_m)
     plan = [(o, k) for k in range(args.trials_per_object) for o in objects]
     trials: list[Trial] = []
     info: dict[str, Any] = {}
@@ -219,7 +251,7 @@ def write_report(res: dict[str, Any], trials: list[Trial], objects: dict[str, li
     ref = seed_reference()["table8"]
     L = ["# Haptic adjectives on the rig (seed 001)", "",
          f"`touchstack run adjectives --seed {args.seed} --trials-per-object {args.trials_per_object} "
-         f"--hold-s {args.hold_s:g} --repeats {args.repeats}`  ", f"rig `{RIG}`, {len(objects)} objects, "
+         f"--hold-s {args.hold_s:g} --slide-m {args.slide_m:g} --repeats {args.repeats}`  ", f"rig `{RIG}`, {len(objects)} objects, "
          f"{len(trials)} trials ({sum(not t.ok for t in trials)} with controller failures), "
          f"{res['sim_s']:.0f} s of device time in {res['wall_s']:.0f} s wall "
          f"(recording {res['record_wall_s']:.0f} s, learning {res['learn_wall_s']:.0f} s).", "",
@@ -304,7 +336,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"adjectives on {RIG}, seed {args.seed}: {len(objects)} objects x {args.trials_per_object} trials, "
           f"{len(adjectives)} adjectives ({', '.join(adjectives)})", flush=True)
     w0 = time.perf_counter()
-    trials, bus_info = record(args, objects)
+    bus_info: dict[str, Any] = {}
+    if args.from_recordings:
+        trials = load_recordings(Path(args.from_recordings))
+        trials = [t for t in trials if t.obj in objects]
+    else:
+        trials, bus_info = record(args, objects)
+        save_recordings(out / "recordings.npz", trials)
     w1 = time.perf_counter()
     good = [t for t in trials if t.ok]
     if len(good) < len(trials):
@@ -358,11 +396,14 @@ def register(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="rig, placement and split seed (default 0)")
     p.add_argument("--trials-per-object", type=int, default=2, help="trials per object (default 2; the seed: 10)")
     p.add_argument("--hold-s", type=float, default=10.0, help="Hold duration in s (default 10, the seed's)")
+    p.add_argument("--slide-m", type=float, default=0.04, help="length of each slide down the object (default 0.04)")
     p.add_argument("--repeats", type=int, default=1, help="object-wise splits per adjective (default 1)")
     p.add_argument("--objects", nargs="+", metavar="NAME", help="a subset of haptic_materials.toml's objects")
     p.add_argument("--adjectives", nargs="+", metavar="ADJ", help="a subset of the adjectives")
     p.add_argument("--hmm-grid", choices=("seed", "small"), default="seed",
                    help="HMM (h, m, s) grid: the seed's Table 6 (default) or a small one for quick runs")
+    p.add_argument("--from-recordings", metavar="FILE",
+                   help="learn from a previous run's recordings.npz instead of recording on the rig")
     p.add_argument("--realtime", action="store_true", help="run the rig at real time (default: as fast as it can)")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     p.add_argument("--out", default="out/adjectives", help="report directory (default out/adjectives)")
