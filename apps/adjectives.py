@@ -12,7 +12,8 @@ means beside the seed's Table 8, the PCA plot of the objects in the static featu
 the recorded features in the PHAC-2 key layout (features.npz, usable with ``touchstack adjectives``) and the raw
 trials (recordings.npz; ``--from-recordings`` reruns the learning on them without the rig).
 
-Default: 2 trials per object (a few minutes on 2 cores); ``--trials-per-object 10`` is the seed's count.
+Default: 2 trials per object, a 3 s Hold and a small HMM grid (a few minutes on 2 cores); ``--full`` is the seed's
+protocol (10 trials per object, the 10 s Hold, the HMM grid of Table 6).
 """
 
 from __future__ import annotations
@@ -265,7 +266,7 @@ def write_report(res: dict[str, Any], trials: list[Trial], objects: dict[str, li
         L.append(f"| {k} | {_fmt(m['precision'])} | {_fmt(m['recall'])} | {_fmt(m['f1'])} | "
                  f"{_fmt(s['precision'])} | {_fmt(s['recall'])} | {_fmt(s['f1'])} |")
     L += ["", "Seed figures are for 60 real objects and 600 trials; ours for the emulated objects below, so they "
-          "compare the pipeline, not the numbers.", "", "## Per adjective (F1, mean over repeats)", "",
+          "compare the pipeline, not the numbers.", "", "## Per adjective (P/R/F1 on the held-out objects, mean over repeats)", "",
           "| adjective | positive objects | " + " | ".join(f"{k} P/R/F1" for k in KINDS) + " |",
           "|---|---|" + "---|" * len(KINDS)]
     for a in res["adjectives"]:
@@ -315,6 +316,12 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from touchstack.perception import adjectives as adj
+
+    full = {"trials_per_object": 10, "hold_s": 10.0, "hmm_grid": "seed"}
+    quick = {"trials_per_object": 2, "hold_s": 3.0, "hmm_grid": "small"}
+    for k, v in (full if args.full else quick).items():
+        if getattr(args, k) is None:
+            setattr(args, k, v)
 
     if args.trials_per_object < 2:
         raise SystemExit("touchstack run adjectives: --trials-per-object must be at least 2 (an adjective whose only "
@@ -394,14 +401,16 @@ def register(sub: Any) -> None:
     p = sub.add_parser("adjectives", help="seed 001: haptic adjectives from BioTac exploratory procedures",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seed", type=int, default=0, help="rig, placement and split seed (default 0)")
-    p.add_argument("--trials-per-object", type=int, default=2, help="trials per object (default 2; the seed: 10)")
-    p.add_argument("--hold-s", type=float, default=10.0, help="Hold duration in s (default 10, the seed's)")
+    p.add_argument("--trials-per-object", type=int, help="trials per object (default 2; --full: the seed's 10)")
+    p.add_argument("--hold-s", type=float, help="Hold duration in s (default 3; --full: the seed's 10)")
+    p.add_argument("--full", action="store_true",
+                   help="the seed's protocol: 10 trials per object, a 10 s Hold, the seed's HMM grid (Table 6)")
     p.add_argument("--slide-m", type=float, default=0.04, help="length of each slide down the object (default 0.04)")
     p.add_argument("--repeats", type=int, default=1, help="object-wise splits per adjective (default 1)")
     p.add_argument("--objects", nargs="+", metavar="NAME", help="a subset of haptic_materials.toml's objects")
     p.add_argument("--adjectives", nargs="+", metavar="ADJ", help="a subset of the adjectives")
-    p.add_argument("--hmm-grid", choices=("seed", "small"), default="seed",
-                   help="HMM (h, m, s) grid: the seed's Table 6 (default) or a small one for quick runs")
+    p.add_argument("--hmm-grid", choices=("seed", "small"),
+                   help="HMM (h, m, s) grid: a small one (default) or the seed's Table 6 (--full)")
     p.add_argument("--from-recordings", metavar="FILE",
                    help="learn from a previous run's recordings.npz instead of recording on the rig")
     p.add_argument("--realtime", action="store_true", help="run the rig at real time (default: as fast as it can)")

@@ -53,7 +53,7 @@ class ExploreSample:
 
 @dataclass(frozen=True)
 class ExploreConfig:
-    open_m: float = 0.095  # aperture the trial starts from
+    open_m: float = 0.08  # aperture the trial starts from (objects are at most 6 cm thick)
     contact_counts: float = 12.0  # zeroed PDC above this = the finger touches
     #: centring: close fast, judge "together" by the delay between the two fingers' first contacts
     center_velocity_m_s: float = 0.03

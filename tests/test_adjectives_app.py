@@ -1,5 +1,5 @@
 """``touchstack run adjectives`` end to end on the rig (biotac-explore), kept small: five objects, two trials each, a
-1 s Hold and the small HMM grid. One run (module fixture) feeds every assertion: the report and figure are written,
+1 s Hold, 2 cm slides and the small HMM grid. One run (module fixture) feeds every assertion: the report and figure are written,
 the EPs happened on the rig in the seed's order with the seed's timing on device time, and the physics shows in the
 recordings (a foam block squeezes deeper than a steel one; the slides move the hand down their length)."""
 
@@ -22,7 +22,7 @@ OBJECTS = ["steel_block", "glass_block", "wood_block", "foam_block", "denim_pad"
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("adjectives")
     args = build_parser().parse_args(["run", "adjectives", "--objects", *OBJECTS, "--trials-per-object", "2",
-                                      "--hold-s", "1", "--hmm-grid", "small", "--seed", "3", "--out", str(out),
+                                      "--hold-s", "1", "--slide-m", "0.02", "--hmm-grid", "small", "--seed", "3", "--out", str(out),
                                       "--json", str(out / "result.json")])
     assert args.func(args) == 0
     return out
@@ -55,9 +55,9 @@ def test_the_eps_ran_in_order_on_device_time(run_dir: Path) -> None:
         z = t.rec.height_m
         for ep, speed in ((ex.SLOW_SLIDE, 0.01), (ex.FAST_SLIDE, 0.025)):
             seg = z[st == ep]
-            # the hand goes down the slide's 4 cm (the arm's position loop lags a little)
-            assert 0.03 < seg[0] - seg.min() < 0.045, (t.obj, ep, seg[0], seg.min())
-            assert np.sum(st == ep) * dt == pytest.approx(0.04 / speed + 0.3, abs=0.1)
+            # the hand goes down the slide's 2 cm (the arm's position loop lags a little)
+            assert 0.015 < seg[0] - seg.min() < 0.0225, (t.obj, ep, seg[0], seg.min())
+            assert np.sum(st == ep) * dt == pytest.approx(0.02 / speed + 0.3, abs=0.1)
         pdc = t.rec.frames[:, :, 0] - t.rec.frames[: t.rec.n_precontact, :, 0].mean(axis=0)
         sq = st == ex.SQUEEZE
         assert pdc[sq].max(axis=0).min() >= 150.0 - 20  # both fingers near the PDC set point (the larger reaches it)
