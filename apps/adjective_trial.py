@@ -1,6 +1,7 @@
 """One seed-001 exploration trial over the bus: the BioTac node's frames drive :class:`control.exploration.Explorer`,
 whose commands go to the jaw's gripper node (``.../cmd/position|velocity``) and to the arm (the rig's stage:
-``translate`` for the centring shift and the slides). The loop runs on the BioTac frames' device time.
+``translate`` for the centring shift and the slides). The loop steps on every BioTac frame, timed by the jaw servo's
+device time.
 
 Recorded per BioTac frame: both sensors' raw counts (PDC, 22 PAC samples, TDC, TAC, 19 electrodes), the controller
 state, the jaw aperture and the hand height, on the jaw servo's device time (see :func:`run_exploration` for why not
@@ -12,7 +13,6 @@ from __future__ import annotations
 
 import queue
 import threading
-import time
 from dataclasses import dataclass, field
 from typing import Any
 

@@ -137,3 +137,27 @@ def test_a_missing_object_times_out_instead_of_running_forever() -> None:
     plant = Plant(width_m=0.0, offset_m=0.0)  # nothing between the fingers
     ctl, _, _ = run(plant, ex.ExploreConfig(stage_timeout_s=3.0), max_s=30.0)
     assert ctl.done and ctl.failures and "CENTER_CLOSE" in ctl.failures[0]
+
+
+def test_contact_threshold_and_setpoint_fit_real_biotac_recordings() -> None:
+    """On the real biotac_penn recordings (zeroed by the first 0.5 s, as the app does): rest noise stays far below
+    the contact threshold, every finger crosses it, and every squeeze goes past the default PDC set point, so the
+    Squeeze state ends on a real sensor too."""
+    from pathlib import Path
+
+    cfg = ex.ExploreConfig()
+    files = sorted(Path("/work/shared/data/biotac_penn").glob("*.npz"))
+    assert len(files) == 5
+    n = 0
+    for f in files:
+        with np.load(f) as z:
+            for t in sorted({k.split("__")[0] for k in z.files}):
+                for i in (0, 1):
+                    pdc = z[f"{t}__finger_{i}__pdc"].astype(float)
+                    zp = pdc - pdc[:50].mean()
+                    assert np.abs(zp[50:500]).max() < cfg.contact_counts / 3, t  # 4.5 s at rest before contact
+                    touch = np.flatnonzero(zp > cfg.contact_counts)
+                    assert len(touch) and touch[0] > 500, t
+                    assert zp[touch[0]:].max() >= cfg.pdc_setpoint_counts, t
+                n += 1
+    assert n >= 70
