@@ -39,10 +39,12 @@ def bare_step_us(n: int = 5000) -> tuple[float, float]:
         w.close()
 
 
-def trial(sensors: int, duration_s: float, sensor_hz: float, iterations: int = 50) -> dict[str, float]:
+def trial(sensors: int, duration_s: float, sensor_hz: float, iterations: int = 50,
+          cone: bool = True) -> dict[str, float]:
     c0 = time.process_time()
     r = squeeze("water_bottle", "full_open", 20.0, seed=0, duration_s=duration_s, sensors=sensors,
-                sensor_every=max(1, int(round(1000.0 / sensor_hz))), solver_iterations=iterations)
+                sensor_every=max(1, int(round(1000.0 / sensor_hz))), solver_iterations=iterations,
+                cone_friction=cone)
     cpu = time.process_time() - c0
     steps = len(r.t_s)
     return {"real_time_factor": r.real_time_factor, "wall_us_per_step": duration_s / r.real_time_factor / steps * 1e6,
@@ -68,20 +70,24 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="best of N per case (default 3)")
     ap.add_argument("--sensor-hz", type=float, nargs="+", default=[100.0, 1000.0],
                     help="sensor model rates to run (default 100 and 1000 = every physics step)")
-    ap.add_argument("--solver-iterations", type=int, nargs="+", default=[50, 20],
-                    help="pybullet solver iterations to compare (default 50, the rig's, and 20)")
+    ap.add_argument("--variants", nargs="+", default=["50:cone", "50:pyramid", "20:cone"],
+                    help="solver iterations:friction model to compare (default 50:cone, the rig's, "
+                         "50:pyramid and 20:cone)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     base = [bare_step_us() for _ in range(a.repeat)]
     base_wall = min(b[0] for b in base)
     base_cpu = min(b[1] for b in base)
     rows = []
-    for it in a.solver_iterations:
+    for variant in a.variants:
+        it_s, fric = variant.split(":")
+        it = int(it_s)
         for hz in a.sensor_hz:
             for n in (0, 1, 2, 4) if hz == a.sensor_hz[0] else (1, 2, 4):
-                best = max((trial(n, a.duration, hz, it) for _ in range(a.repeat)),
+                best = max((trial(n, a.duration, hz, it, fric == "cone") for _ in range(a.repeat)),
                            key=lambda r: r["real_time_factor"])
                 best["sensors"], best["sensor_hz"], best["solver_iterations"] = n, hz, it
+                best["friction"] = fric
                 best["step_cost_vs_bare_step"] = best["wall_us_per_step"] / base_wall
                 rows.append(best)
     out: dict[str, Any] = {"machine": machine(), "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
@@ -97,9 +103,10 @@ def main() -> None:
     print(f"baseline: bare world step {base_wall:.1f} µs wall ({base_cpu:.1f} µs CPU)")
     print(f"trial: {a.duration:g} s squeeze of water_bottle/full_open at 20 N by the PR2 gripper, 1 kHz physics, "
           f"best of {a.repeat}")
-    print(f"{'solver it':>9} {'sensors':>8} {'at Hz':>7} {'RTF':>7} {'CPU RTF':>8} {'µs/step':>9} {'× bare step':>12}")
+    print(f"{'solver':>11} {'sensors':>8} {'at Hz':>7} {'RTF':>7} {'CPU RTF':>8} {'µs/step':>9} {'× bare step':>12}")
     for r in rows:
-        print(f"{r['solver_iterations']:>9} {r['sensors']:>8} {r['sensor_hz']:>7g} {r['real_time_factor']:>7.1f} "
+        print(f"{str(r['solver_iterations']) + ':' + str(r['friction']):>11} {r['sensors']:>8} {r['sensor_hz']:>7g} "
+              f"{r['real_time_factor']:>7.1f} "
               f"{r['cpu_real_time_factor']:>8.1f} {r['wall_us_per_step']:>9.1f} {r['step_cost_vs_bare_step']:>12.1f}")
     print("RTF: simulated / wall time; CPU RTF: simulated / this process's CPU time (setup included), what the "
           "trial reaches with a core to itself; × bare step: wall cost per step over the baseline's")

@@ -58,12 +58,12 @@ def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *
             gripper: str = "pr2", duration_s: float = 10.0, close_speed_m_s: float = 0.02,
             physics_hz: float = 1000.0, contact_threshold_n: float = 0.5, rest_speed_m_s: float = 0.001,
             rest_hold_s: float = 0.1, sensors: int = 0, sensor_every: int = 1,
-            solver_iterations: int = 50) -> SqueezeResult:
+            solver_iterations: int = 50, cone_friction: bool = True) -> SqueezeResult:
     """Run one squeeze trial on a fresh world. ``sensors`` attaches that many taxel readers (a pad's per-taxel
     force computed every ``sensor_every`` steps, as a device emulator sampling at that rate would) — for the
     benchmark."""
     state = state or object_states(object_name)[0]
-    world = World(physics_hz=physics_hz, seed=seed, solver_iterations=solver_iterations)
+    world = World(physics_hz=physics_hz, seed=seed, solver_iterations=solver_iterations, cone_friction=cone_friction)
     try:
         scene = build_scene(world, {"gripper": gripper, "objects": [{"name": object_name, "state": state,
                                                                       "instance": instance}]})
@@ -159,6 +159,8 @@ def register_squeeze(sub: Any) -> None:
     p.add_argument("--speed", type=float, default=0.02, help="closing speed of the opening in m/s (default 0.02)")
     p.add_argument("--solver-iterations", type=int, default=50,
                    help="pybullet solver iterations per step (default 50, the rig's; fewer run faster, less exact)")
+    p.add_argument("--pyramid-friction", action="store_true",
+                   help="Bullet's pyramid friction instead of the cone (faster, slightly anisotropic)")
     p.add_argument("--json", action="store_true", help="print the full result as one JSON object")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="write a distance/force plot")
     p.set_defaults(func=_run_squeeze)
@@ -168,7 +170,7 @@ def _run_squeeze(args: argparse.Namespace) -> int:
     try:
         r = squeeze(args.object, args.state, args.force, seed=args.seed, instance=args.instance,
                     gripper=args.gripper, duration_s=args.duration, close_speed_m_s=args.speed,
-                    solver_iterations=args.solver_iterations)
+                    solver_iterations=args.solver_iterations, cone_friction=not args.pyramid_friction)
     except (KeyError, ValueError) as e:
         print(f"touchstack emulate squeeze: error: {e.args[0] if e.args else e}", file=sys.stderr)
         return 2

@@ -19,7 +19,7 @@ ASSETS = Path(__file__).parent / "assets"
 
 class World:
     def __init__(self, *, physics_hz: float = 1000.0, seed: int = 0, gui: bool = False,
-                 gravity_m_s2: float = -9.81, solver_iterations: int = 50) -> None:
+                 gravity_m_s2: float = -9.81, solver_iterations: int = 50, cone_friction: bool = True) -> None:
         if physics_hz < 1.0:
             raise ValueError(f"physics_hz must be ≥ 1, got {physics_hz}")
         self.client = p.connect(p.GUI if gui else p.DIRECT)
@@ -35,7 +35,9 @@ class World:
         p.setTimeStep(self.dt_s, physicsClientId=self.client)
         p.setGravity(0, 0, gravity_m_s2, physicsClientId=self.client)
         # deterministic solver settings: fixed iterations, no sleeping bodies
+        # cone_friction=False: Bullet's pyramid (two-direction) friction, ~35 % cheaper per contact-rich step
         p.setPhysicsEngineParameter(numSolverIterations=solver_iterations, deterministicOverlappingPairs=1,
+                                    enableConeFriction=int(cone_friction),
                                     physicsClientId=self.client)
 
     @property
