@@ -56,7 +56,7 @@ def test_a_person_at_a_terminal_can_query_open_close_and_test(tmp_path: Path) ->
             assert _typed(port, "frob", "ERR")[-1].startswith("ERR 1 FROB unknown command FROB; send HELP")
             _typed(port, "close 3", "OK CLOSE")
             assert _typed(port, "open", "OK OPEN")
-            lines = _typed(port, "test force=3 dmax=4 rate=50", "EV TEST DONE", timeout_s=60.0)
+            lines = _typed(port, "test force=3 dmax=4 rate=200", "EV TEST DONE", timeout_s=60.0)
             done = c.parse_device_line(lines[-1].encode())
             assert isinstance(done, c.Event) and done.get("result") == "ACQUIRED"
             frames = [c.parse_device_line(x.encode()) for x in lines if x.startswith("F ")]
