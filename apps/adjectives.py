@@ -9,8 +9,8 @@ training trials) and the dynamic HMM features (§5.2; HMMs on the training posit
 classifiers (static, dynamic, combined, MKL) trained with every hyperparameter by object-wise CV inside the training
 objects, and scored on the held-out objects. The report (``--out``): report.md with P/R/F1 tables per adjective and
 means beside the seed's Table 8, the PCA plot of the objects in the static feature space (Fig. 8, fig8_static_pca.png),
-the recorded features in the PHAC-2 key layout (features.npz, usable with ``touchstack adjectives``) and the raw
-trials (recordings.npz; ``--from-recordings`` reruns the learning on them without the rig).
+the trials' static features in the PHAC-2 key layout (features.npz; its dynamic block is empty, since the HMM
+features depend on each adjective's training split) and the raw trials (recordings.npz; ``--from-recordings`` reruns the learning on them without the rig).
 
 Default: 2 trials per object, a 3 s Hold and a small HMM grid (a few minutes on 2 cores); ``--full`` is the seed's
 protocol (10 trials per object, the 10 s Hold, the HMM grid of Table 6).

@@ -1,5 +1,5 @@
 """``touchstack run adjectives`` end to end on the rig (biotac-explore), kept small: five objects, two trials each, a
-1 s Hold, 2 cm slides and the small HMM grid. One run (module fixture) feeds every assertion: the report and figure are written,
+0.5 s Hold, 2 cm slides and the small HMM grid. One run (module fixture) feeds every assertion: the report and figure are written,
 the EPs happened on the rig in the seed's order with the seed's timing on device time, and the physics shows in the
 recordings (a foam block squeezes deeper than a steel one; the slides move the hand down their length)."""
 
@@ -16,13 +16,16 @@ from touchstack.apps.cli import build_parser
 from touchstack.control import exploration as ex
 
 OBJECTS = ["steel_block", "glass_block", "wood_block", "foam_block", "denim_pad"]
+# ten trials are the fewest the object-wise evaluation can score (five objects, two trials each): about 3 minutes on
+# a quiet 2-core machine, 6 or more when other rigs share it, so this module has its own timeout
+pytestmark = pytest.mark.timeout(1200)
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("adjectives")
     args = build_parser().parse_args(["run", "adjectives", "--objects", *OBJECTS, "--trials-per-object", "2",
-                                      "--hold-s", "1", "--slide-m", "0.02", "--hmm-grid", "small", "--seed", "3", "--out", str(out),
+                                      "--hold-s", "0.5", "--slide-m", "0.02", "--hmm-grid", "small", "--seed", "3", "--out", str(out),
                                       "--json", str(out / "result.json")])
     assert args.func(args) == 0
     return out
@@ -51,7 +54,7 @@ def test_the_eps_ran_in_order_on_device_time(run_dir: Path) -> None:
         order = [s for i, s in enumerate(st) if i == 0 or st[i - 1] != s]
         assert [s for s in order if s in ex.EP_STATES] == list(ex.EP_STATES), (t.obj, order)
         assert order.index("TAP_CLOSE") < order.index(ex.SQUEEZE)
-        assert np.sum(st == ex.HOLD) * dt == pytest.approx(1.0, abs=0.05)
+        assert np.sum(st == ex.HOLD) * dt == pytest.approx(0.5, abs=0.05)
         z = t.rec.height_m
         for ep, speed in ((ex.SLOW_SLIDE, 0.01), (ex.FAST_SLIDE, 0.025)):
             seg = z[st == ep]
