@@ -132,7 +132,9 @@ def test_unplug_is_a_disconnect_and_replug_a_fresh_device(tmp_path: Any) -> None
                 for _ in range(1000):
                     g.read_frame(timeout_s=5.0)
         rig.faults.replug("gripper")
+        t_replug = rig.time_s
         with _driver(rig, stream_rate_hz=100.0) as g2:
             f = g2.read_frame(timeout_s=5.0)
-            assert f.device_time_s < 1.0  # the Teensy's clock restarted at power-up
+            # the Teensy's clock restarted at power-up: it counts no more than the sim time since the replug
+            assert f.device_time_s <= rig.time_s - t_replug + 0.01
             assert g2.request("CRC").values == ("REQUIRE",)  # set by this driver; the reboot had cleared it
