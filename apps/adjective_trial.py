@@ -28,6 +28,7 @@ from .mapping import BIOTAC_HAND
 N_PAC = 22
 N_EL = 19
 PRECONTACT_S = 0.5  # frames at rest, fingers open, before the controller starts: the zeroing means
+STALE_FRAMES = 300
 
 
 class BioTacStream:
@@ -189,12 +190,19 @@ def run_exploration(client: GripperClient, stream: BioTacStream, lab: Any, cfg: 
     states: list[str] = []
     pre: list[np.ndarray] = []
     t0: float | None = None
+    stale = 0
     try:
         while not ctl.done:
             t_bt, fr = stream.get()
             g = client.sample()
             if g is None:
                 continue
+            # the trial clock is the servo's: if its state stops advancing, device time stands still and no
+            # controller timeout could fire, so give up after STALE_FRAMES BioTac frames without a new state
+            stale = stale + 1 if ts and g.t_s <= ts[-1] else 0
+            if stale > STALE_FRAMES:
+                raise TimeoutError(f"{client.device}: no new joint state during {STALE_FRAMES} BioTac frames "
+                                   "(is the gripper node running?)")
             t = max(g.t_s, ts[-1]) if ts else g.t_s
             t0 = t if t0 is None else t0
             ts.append(t)
