@@ -63,7 +63,10 @@ def test_the_eps_ran_in_order_on_device_time(run_dir: Path) -> None:
             assert np.sum(st == ep) * dt == pytest.approx(0.02 / speed + 0.3, abs=0.1)
         pdc = t.rec.frames[:, :, 0] - t.rec.frames[: t.rec.n_precontact, :, 0].mean(axis=0)
         sq = st == ex.SQUEEZE
-        assert pdc[sq].max(axis=0).min() >= 150.0 - 20  # both fingers near the PDC set point (the larger reaches it)
+        peak = pdc[sq].max(axis=0)
+        # the larger finger reaches the PDC set point; the other touches too (the floor's friction lets the two
+        # differ when the object is not perfectly centred)
+        assert peak.max() >= 150.0 - 5 and peak.min() > ex.ExploreConfig().contact_counts, (t.obj, peak)
 
 
 def test_compliance_shows_in_the_squeeze(run_dir: Path) -> None:
