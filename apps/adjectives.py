@@ -250,9 +250,11 @@ def write_report(res: dict[str, Any], trials: list[Trial], objects: dict[str, li
     from touchstack.perception.adjectives import KINDS, seed_reference
 
     ref = seed_reference()["table8"]
-    L = ["# Haptic adjectives on the rig (seed 001)", "",
-         f"`touchstack run adjectives --seed {args.seed} --trials-per-object {args.trials_per_object} "
-         f"--hold-s {args.hold_s:g} --slide-m {args.slide_m:g} --repeats {args.repeats}`  ", f"rig `{RIG}`, {len(objects)} objects, "
+    how = (f"learning on the recordings {args.from_recordings} (recorded by an earlier run), --seed {args.seed} "
+           f"--repeats {args.repeats}" if args.from_recordings else
+           f"`touchstack run adjectives --seed {args.seed} --trials-per-object {args.trials_per_object} "
+           f"--hold-s {args.hold_s:g} --slide-m {args.slide_m:g} --repeats {args.repeats}`")
+    L = ["# Haptic adjectives on the rig (seed 001)", "", how + "  ", f"rig `{RIG}`, {len(objects)} objects, "
          f"{len(trials)} trials ({sum(not t.ok for t in trials)} with controller failures), "
          f"{res['sim_s']:.0f} s of device time in {res['wall_s']:.0f} s wall "
          f"(recording {res['record_wall_s']:.0f} s, learning {res['learn_wall_s']:.0f} s).", "",
