@@ -54,14 +54,16 @@ def test_the_eps_ran_in_order_on_device_time(run_dir: Path) -> None:
         order = [s for i, s in enumerate(st) if i == 0 or st[i - 1] != s]
         assert [s for s in order if s in ex.EP_STATES] == list(ex.EP_STATES), (t.obj, order)
         assert order.index("TAP_CLOSE") < order.index(ex.SQUEEZE)
-        # to within a raw frame: the BioTac frames arrive at 50-70 Hz of physics time before the resampling
-        assert np.sum(st == ex.HOLD) * dt == pytest.approx(0.5, abs=0.08)
+        # the controller steps on each BioTac frame; they reach the app at 50-70 Hz of physics time, with gaps up to
+        # ~0.2 s when the host falls behind, so a state ends at the first frame past its deadline
+        late_s = 0.25
+        assert 0.5 - 0.02 <= np.sum(st == ex.HOLD) * dt <= 0.5 + late_s
         z = t.rec.height_m
         for ep, speed in ((ex.SLOW_SLIDE, 0.01), (ex.FAST_SLIDE, 0.025)):
             seg = z[st == ep]
             # the hand goes down the slide's 2 cm (the arm's position loop lags a little)
             assert 0.015 < seg[0] - seg.min() < 0.0225, (t.obj, ep, seg[0], seg.min())
-            assert np.sum(st == ep) * dt == pytest.approx(0.02 / speed + 0.3, abs=0.1)
+            assert 0.02 / speed + 0.3 - 0.02 <= np.sum(st == ep) * dt <= 0.02 / speed + 0.3 + late_s
         pdc = t.rec.frames[:, :, 0] - t.rec.frames[: t.rec.n_precontact, :, 0].mean(axis=0)
         sq = st == ex.SQUEEZE
         peak = pdc[sq].max(axis=0)
