@@ -29,7 +29,8 @@ fi
 .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[test]"
 
 if [ "$job" = main ]; then
-  exec .venv/bin/touchstack run tactile-test --object tomato --state ripe --fast --plot out/tactile-test.png "$@"
+  # seed 000 on the embedded emulated rig; the report lands in out/container-state/report.md
+  exec .venv/bin/touchstack run container-state "$@"
 fi
 
 # pytest exits 5 when it collected no test: that is a failure here, as is any other non-zero status.

@@ -96,7 +96,7 @@ def _plan(per_state: int | None, instances: int | None, full: bool) -> dict[str,
             trials, inst = SEED_COUNTS[c]
             out[c] = (int(np.ceil(trials / n_states)), inst)
         else:
-            out[c] = (per_state or 3, instances or 3)
+            out[c] = (per_state or 2, instances or 2)
     return out
 
 
@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
     profile = load_profile(args.gripper)
     rng = np.random.default_rng(args.seed)
     plan = _plan(args.trials_per_state, args.instances, args.full)
-    sweep_per_state = SEED_SWEEP_TRIALS_PER_STATE if args.full else (args.trials_per_state or 3)
+    sweep_per_state = SEED_SWEEP_TRIALS_PER_STATE if args.full else (args.trials_per_state or 2)
     impact_trials = 3
     sets = 2 if args.holdout_seed is not None else 1
     total = impact_trials * 2 + sets * (sum(p[0] * len(STATES[c]) for c, p in plan.items())
@@ -191,7 +191,7 @@ def run(args: argparse.Namespace) -> int:
     elif not args.no_liquid:
         from .liquid import SUBJECTS, liquid_experiment
 
-        per_subject = LIQUID_SEED_TRIALS // len(SUBJECTS) if args.full else max(2, args.trials_per_state or 3)
+        per_subject = LIQUID_SEED_TRIALS // len(SUBJECTS) if args.full else max(2, args.trials_per_state or 2)
         with tqdm(total=sets * len(SUBJECTS) * per_subject, unit="trial", desc="liquid") as bar:
             liquid = liquid_experiment(profile, seed=args.seed, trials_per_subject=per_subject,
                                        holdout_seed=args.holdout_seed, fast=not args.realtime, bar=bar)
@@ -302,8 +302,8 @@ def register(sub: Any) -> None:
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--gripper", default="teensy", help="gripper profile (apps/grippers.toml) or a TOML file")
     p.add_argument("--seed", type=int, default=0, help="rig and placement seed (default 0)")
-    p.add_argument("--trials-per-state", type=int, help="trials per container state (default 3)")
-    p.add_argument("--instances", type=int, help="container instances per class (default 3)")
+    p.add_argument("--trials-per-state", type=int, help="trials per container state (default 2)")
+    p.add_argument("--instances", type=int, help="container instances per class (default 2)")
     p.add_argument("--full", action="store_true", help="the seed's trial and instance counts (§II-E)")
     p.add_argument("--holdout-seed", type=int,
                    help="also test on freshly drawn container instances never seen in training")
