@@ -27,6 +27,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .results import jsonable
+
 if TYPE_CHECKING:  # heavy modules (zenoh, sklearn, hmmlearn, matplotlib) load when the app runs
     from .adjective_trial import ExploreRecording
 
@@ -302,16 +304,6 @@ def write_report(res: dict[str, Any], trials: list[Trial], objects: dict[str, li
     (out / "report.md").write_text("\n".join(L))
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return x
 
 
 def run(args: argparse.Namespace) -> int:
@@ -388,7 +380,7 @@ def run(args: argparse.Namespace) -> int:
                                for t in trials]})
     write_report(res, trials, objects, out, args)
     if args.json:
-        Path(args.json).write_text(json.dumps(_jsonable(res), indent=1))
+        Path(args.json).write_text(json.dumps(jsonable(res), indent=1))
     print(f"\n{len(trials)} trials ({res['failed_trials']} failed), {res['sim_s']:.0f} s device time, "
           f"{res['wall_s']:.0f} s wall")
     ref = res["seed_table8"]

@@ -14,11 +14,11 @@ import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
-
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from .results import jsonable
 
 if TYPE_CHECKING:  # the heavy modules (sklearn, zenoh) load when the app runs, not when the CLI starts
     from touchstack.perception.decision_tree import Evaluation
@@ -227,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
         with open(out_dir / "report.md", "a") as f:
             f.write("\n".join(report_lines(results)))
     if args.json:
-        Path(args.json).write_text(json.dumps(_jsonable(results), indent=2))
+        Path(args.json).write_text(json.dumps(jsonable(results), indent=2))
     _print_summary(results, out_dir)
     return 0
 
@@ -268,16 +268,6 @@ def evaluate(train: dict[str, list[Trial]], test: dict[str, list[Trial]] | None,
     }
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return x
 
 
 def _print_summary(r: dict[str, Any], out_dir: Path) -> None:
