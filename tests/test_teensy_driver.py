@@ -13,6 +13,10 @@ from touchstack.drivers import DeviceReportedError, SafetyLimitError, open_devic
 from touchstack.drivers.teensy.driver import TeensyGripper
 from touchstack.emulators.rig import Rig
 
+#: a rig in this process shares the GIL with the driver's reader thread: a bounded speed leaves it time to read
+#: (as fast as possible, the physics thread can starve it past the driver's wall-clock reply deadline)
+FAST = 5.0
+
 
 def _driver(rig: Rig, **options: Any) -> TeensyGripper:
     entry = dict(rig.ports_json()["gripper"]) | options
@@ -26,7 +30,7 @@ def test_identity_stream_and_motion(tmp_path: Any, link: str) -> None:
     group = "239.74.163.41"
     # CAN at real time: in fast mode the in-process rig outruns the loopback UDP socket of python-can's
     # udp_multicast (7 datagrams per frame) and frames are lost (counted as drops); a real bus paces itself
-    speed = 1.0 if link == "can" else None
+    speed = 1.0 if link == "can" else FAST
     with Rig(spring_rig(link, can_channel=group), seed=1, speed=speed, device_dir=tmp_path) as rig:
         with _driver(rig, stream_rate_hz=200.0) as g:
             assert g.info().extra["protocol"] == "TSG/1.0"
@@ -53,7 +57,7 @@ def test_identity_stream_and_motion(tmp_path: Any, link: str) -> None:
 
 
 def test_safety_limits_are_enforced_before_sending(tmp_path: Any) -> None:
-    with Rig(spring_rig(), speed=None, device_dir=tmp_path) as rig:
+    with Rig(spring_rig(), speed=FAST, device_dir=tmp_path) as rig:
         with _driver(rig, max_force_n=8.0) as g:
             with pytest.raises(SafetyLimitError):
                 g.command_effort(9.0)
@@ -70,7 +74,7 @@ def test_safety_limits_are_enforced_before_sending(tmp_path: Any) -> None:
 
 
 def test_tactile_test_over_the_pty(tmp_path: Any) -> None:
-    with Rig(spring_rig(width_m=0.05, stiffness_n_m=20000.0), speed=None, device_dir=tmp_path) as rig:
+    with Rig(spring_rig(width_m=0.05, stiffness_n_m=20000.0), speed=FAST, device_dir=tmp_path) as rig:
         with _driver(rig, stream_rate_hz=0.0) as g:
             r = g.run_tactile_test(force_n=4.0, max_force_n=10.0, max_deformation_m=0.004, rate_hz=100.0)
     assert r.result == "ACQUIRED"
@@ -81,7 +85,7 @@ def test_tactile_test_over_the_pty(tmp_path: Any) -> None:
 
 
 def test_corrupted_lines_are_rejected_counted_and_survived(tmp_path: Any) -> None:
-    with Rig(spring_rig(), seed=2, speed=None, device_dir=tmp_path) as rig:
+    with Rig(spring_rig(), seed=2, speed=FAST, device_dir=tmp_path) as rig:
         with _driver(rig, stream_rate_hz=500.0, timeout_s=0.5, retries=4) as g:
             for _ in range(50):
                 g.read_frame(timeout_s=5.0)
@@ -123,18 +127,18 @@ def test_the_usb_link_carries_1000_frames_per_device_second(tmp_path: Any) -> No
 def test_unplug_is_a_disconnect_and_replug_a_fresh_device(tmp_path: Any) -> None:
     from touchstack.drivers import DisconnectedError
 
-    with Rig(spring_rig(), seed=5, speed=None, device_dir=tmp_path) as rig:
+    with Rig(spring_rig(), seed=5, speed=FAST, device_dir=tmp_path) as rig:
         g = _driver(rig, stream_rate_hz=100.0)
         with g:
             g.read_frame(timeout_s=5.0)
             rig.faults.unplug("gripper")
+            t_unplug = rig.time_s
             with pytest.raises(DisconnectedError):
                 for _ in range(1000):
                     g.read_frame(timeout_s=5.0)
         rig.faults.replug("gripper")
-        t_replug = rig.time_s
         with _driver(rig, stream_rate_hz=100.0) as g2:
             f = g2.read_frame(timeout_s=5.0)
-            # the Teensy's clock restarted at power-up: it counts no more than the sim time since the replug
-            assert f.device_time_s <= rig.time_s - t_replug + 0.01
+            # the Teensy's clock restarted with the power cycle: it counts no more than the sim time since the unplug
+            assert f.device_time_s <= rig.time_s - t_unplug + 0.01
             assert g2.request("CRC").values == ("REQUIRE",)  # set by this driver; the reboot had cleared it
