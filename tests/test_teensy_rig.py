@@ -45,7 +45,8 @@ def _typed(port: serial.Serial, text: str, until: str, timeout_s: float = 30.0) 
 
 
 def test_a_person_at_a_terminal_can_query_open_close_and_test(tmp_path: Path) -> None:
-    with Rig("teensy-gripper", seed=0, speed=None, sets=rig_sets("ball", "hard", "serial"),
+    # a person types at real time; a faster clock would overrun a terminal that reads line by line
+    with Rig("teensy-gripper", seed=0, speed=1.0, sets=rig_sets("ball", "hard", "serial"),
              device_dir=tmp_path) as rig:
         with serial.Serial(rig.port("gripper"), 115200, timeout=0.2) as port:
             ver = _typed(port, "ver", "OK VER")[-1]
@@ -56,11 +57,11 @@ def test_a_person_at_a_terminal_can_query_open_close_and_test(tmp_path: Path) ->
             assert _typed(port, "frob", "ERR")[-1].startswith("ERR 1 FROB unknown command FROB; send HELP")
             _typed(port, "close 3", "OK CLOSE")
             assert _typed(port, "open", "OK OPEN")
-            lines = _typed(port, "test force=3 dmax=4 rate=200", "EV TEST DONE", timeout_s=60.0)
+            lines = _typed(port, "test force=3 dmax=4 rate=50", "EV TEST DONE", timeout_s=60.0)
             done = c.parse_device_line(lines[-1].encode())
             assert isinstance(done, c.Event) and done.get("result") == "ACQUIRED"
             frames = [c.parse_device_line(x.encode()) for x in lines if x.startswith("F ")]
-            assert len(frames) > 20
+            assert len(frames) >= 5  # the stream ran during the test (a hard ball is acquired in ~0.3 s)
             assert max(sum(f.taxels_mn) for f in frames if isinstance(f, c.Sample)) > 200  # the ball was felt
 
 
