@@ -104,10 +104,13 @@ def test_corrupted_lines_are_rejected_counted_and_survived(tmp_path: Any) -> Non
             # no corrupted value got through: taxels stay within noise of zero (the spring is not touched)
             assert max(float(np.abs(g.tactile.read_frame(5.0).flat()).max()) for _ in range(100)) < 0.2
             assert all(0.0 <= f.position_m <= 0.11 for f in frames)
-            # host → device corruption: the firmware answers ERR 4 (CHECKSUM), the driver resends
+            # host → device corruption: the firmware answers ERR 4 (CHECKSUM), the driver resends. The stream is
+            # stopped first and the reply deadline relaxed: under CI load a 2500-lines/s backlog in the reader (500 Hz
+            # at 5x) delayed replies past 0.5 s of wall time, which is not what this part tests
+            g.request("STREAM", "0")
             rig.faults.corrupt("gripper", probability=0.05, count=3, direction="to_device")
             for _ in range(40):  # ~600 bytes to the device: 3 hits all but certain (expected 30)
-                assert g.request("VER").fields()["model"] == "TG2x7"
+                assert g.request("VER", timeout_s=2.0).fields()["model"] == "TG2x7"
             assert rig.slots["gripper"].faults.counts.corrupted - before - hits == 3
             assert g.health.retries >= 1
 
