@@ -198,15 +198,22 @@ class Explorer:
                 return [self._position(s.aperture_m + c.tap_open_m)]
             return []
         if st == TAP_OPEN:
-            if self._at_target(s) and not any(touch):
-                if self._tap_pending:  # opened after centring: now the Tap
-                    self._tap_pending = False
-                    self._go(TAP_CLOSE, s.t_s)
-                    return self.step(s)
-                self._go(SQUEEZE, s.t_s)
-                self._issued = True
-                return [ExploreCommand("velocity", -c.squeeze_velocity_m_s)]
-            return []
+            if not self._at_target(s):
+                return []
+            if any(touch):
+                # still in contact at the target: a fast close sinks deep into a soft object before the contact
+                # shows (frame latency), so "a small amount" past that aperture can still be inside it; open on
+                if self.target_m >= c.open_m:
+                    return []  # fully open and touching: the stage timeout reports it
+                self.reached_s = None
+                return [self._position(self.target_m + c.tap_open_m)]
+            if self._tap_pending:  # opened after centring: now the Tap
+                self._tap_pending = False
+                self._go(TAP_CLOSE, s.t_s)
+                return self.step(s)
+            self._go(SQUEEZE, s.t_s)
+            self._issued = True
+            return [ExploreCommand("velocity", -c.squeeze_velocity_m_s)]
         if st == SQUEEZE:
             if np.isnan(self.contact_aperture_m) and any(touch):
                 self.contact_aperture_m = s.aperture_m

@@ -25,6 +25,9 @@ class Plant:
     mode: str = "velocity"
     target: float = 0.0
     max_v_m_s: float = 0.1
+    stop_indent_m: float = 0.003  # the object stops the jaws beyond this indentation per side
+    pdc_delay_ticks: int = 0  # the PDC the controller sees is this many ticks old (sensor and bus latency)
+    _indents: list[tuple[float, float]] = field(default_factory=list)
     moves: list[tuple[float, float, float]] = field(default_factory=list)  # (t_end, d centre rate, d z rate)
     t_s: float = 0.0
     log: list[ex.ExploreCommand] = field(default_factory=list)
@@ -53,9 +56,9 @@ class Plant:
             v = self.target
         else:
             v = float(np.clip((self.target - self.aperture_m) / 0.05, -self.max_v_m_s, self.max_v_m_s))
-        # the object (stiff beyond 3 mm of indentation per side) stops the jaws
+        # the object (stiff beyond stop_indent_m of indentation per side) stops the jaws
         i0, i1 = self.fingers()
-        if v < 0 and min(i0, i1) > 0.003:
+        if v < 0 and min(i0, i1) > self.stop_indent_m:
             v = 0.0
         self.aperture_m += v * self.dt_s
         self.v_m_s = v
@@ -66,7 +69,8 @@ class Plant:
             else:
                 self.moves.remove((t_end, dc, dz))
         self.t_s += self.dt_s
-        i0, i1 = self.fingers()
+        self._indents.append(self.fingers())
+        i0, i1 = self._indents[max(0, len(self._indents) - 1 - self.pdc_delay_ticks)]
         return ex.ExploreSample(self.t_s, self.aperture_m, v, (i0 * self.counts_per_m, i1 * self.counts_per_m))
 
 
@@ -161,3 +165,16 @@ def test_contact_threshold_and_setpoint_fit_real_biotac_recordings() -> None:
                     assert zp[touch[0]:].max() >= cfg.pdc_setpoint_counts, t
                 n += 1
     assert n >= 70
+
+
+def test_the_tap_opens_until_contact_is_lost_on_a_soft_object() -> None:
+    """A fast Tap sinks deeper into a soft object (denim on the rig: 12 mm) than the small opening that follows it;
+    the controller opens on until both fingers are free instead of waiting at a target inside the object."""
+    plant = Plant(offset_m=0.0, stop_indent_m=0.008, pdc_delay_ticks=15)
+    cfg = ex.ExploreConfig(hold_s=0.5, stage_timeout_s=5.0)
+    ctl, states, _ = run(plant, cfg)
+    assert ctl.done and not ctl.failures, ctl.failures
+    order = [s for i, s in enumerate(states) if i == 0 or states[i - 1] != s]
+    assert [s for s in order if s in ex.EP_STATES] == list(ex.EP_STATES)
+    opens = [c.value for c in plant.log if c.kind == "position"]
+    assert any(b - a == pytest.approx(cfg.tap_open_m) for a, b in zip(opens, opens[1:]))  # opened on, in steps
