@@ -34,6 +34,9 @@ if TYPE_CHECKING:
 
 PAD_POISSON = 0.45
 _SUBGRID = 4  # samples per taxel side
+#: a point of a loaded body this close to the pad face touches it through the elastomer: a 3 mm layer of 0.5 MPa
+#: compresses 0.1 mm under 17 kPa, a light grip spread over a fingertip pad
+TOUCH_GAP_M = 1e-4
 _EYE2 = np.eye(2)
 
 
@@ -185,7 +188,13 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
 
     Plain-float arithmetic per point: with the few points a pad has, numpy's per-call overhead would dominate."""
     cl = world.client
-    pts = [cp for cp in p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=cl) if cp[9] > 0.0]
+    pts = p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=cl)
+    loaded = {(cp[2], cp[4]) for cp in pts if cp[9] > 0.0}
+    # A rigid solver's split of a body's load among its manifold points is indeterminate: it may put it all on one
+    # end of a line contact and none on the other. An elastomer pad does not: every point of the body within the
+    # layer's compression is pressed. Those points stay (with the solver's force, maybe 0) so the contact's region
+    # is the region that touches, not the points the solver happened to load; bodies carrying no load are dropped.
+    pts = [cp for cp in pts if (cp[2], cp[4]) in loaded and (cp[9] > 0.0 or cp[8] <= TOUCH_GAP_M)]
     if not pts:
         return []
     s = p.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=cl)
@@ -216,6 +225,28 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
     return out
 
 
+def _bounding_rect(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre (2,), axes (2, 2) as columns, half-widths (2,)) of the smallest-area rectangle around the points.
+
+    Its sides lie along some pair of points' direction (a hull edge), so a few points need few candidates. Points
+    pybullet adds inside the region (a third point on a line, a fifth on a face) do not change it."""
+    n = len(uv)
+    i, j = np.triu_indices(n, 1)
+    d = uv[j] - uv[i]
+    L = np.hypot(d[:, 0], d[:, 1])
+    keep = L > 1e-9
+    if not keep.any():
+        return uv.mean(0), _EYE2, np.zeros(2)
+    e1 = d[keep] / L[keep, None]  # candidate side directions
+    a = uv @ e1.T  # (n, k) coordinates along each direction ...
+    b = uv @ np.stack([-e1[:, 1], e1[:, 0]], axis=1).T  # ... and across it
+    wa, wb = a.max(0) - a.min(0), b.max(0) - b.min(0)
+    k = int(np.argmin(wa * wb + 1e-12 * (wa + wb)))  # ties (a line: zero area): the tightest
+    ax = np.array([[e1[k, 0], -e1[k, 1]], [e1[k, 1], e1[k, 0]]])
+    mid = np.array([(a[:, k].max() + a[:, k].min()) / 2, (b[:, k].max() + b[:, k].min()) / 2])
+    return ax @ mid, ax, np.array([wa[k] / 2, wb[k] / 2])
+
+
 def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
     """Pressure (Pa) at every sample point of ``geom`` (see the module docstring for the model)."""
     field_pa = np.zeros(len(geom.samples_m))
@@ -227,33 +258,36 @@ def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
         f = np.array([c.normal_force_n for c in cs])
         total = float(f.sum())
         uv = np.array([c.pad_uv_m for c in cs])
-        centre = (f[:, None] * uv).sum(0) / total
+        cop = (f[:, None] * uv).sum(0) / total
         a_m = 0.0
         obj = cs[0].obj
         if obj is not None and hasattr(obj, "patch_half_width_m"):
             a_m = float(obj.patch_half_width_m(link, total, geom.elastomer_modulus_pa, PAD_POISSON))
         var_blur = h2 + a_m * a_m / 5
-        if len(cs) > 1:  # principal axes of the points' spread (closed-form 2x2 eigen-decomposition)
-            du = uv - centre
-            sxx, syy, sxy = float((du[:, 0] ** 2).mean()), float((du[:, 1] ** 2).mean()), float((du[:, 0] * du[:, 1]).mean())
-            tr, det = sxx + syy, sxx * syy - sxy * sxy
-            disc = math.sqrt(max(tr * tr / 4 - det, 0.0))
-            l1, l2 = tr / 2 + disc, max(tr / 2 - disc, 0.0)
-            ang = 0.5 * math.atan2(2 * sxy, sxx - syy)
-            c_, s_ = math.cos(ang), math.sin(ang)
-            evecs = np.array([[c_, -s_], [s_, c_]])
-            half = np.sqrt([l1, l2])  # points at the region's ends/corners: std = half-width
+        if len(cs) > 1:
+            centre, evecs, half = _bounding_rect(uv)
         else:
-            evecs, half = _EYE2, np.zeros(2)
-        d = (geom.samples_m - centre) @ evecs  # sample offsets in the region's principal axes
-        s = math.sqrt(2 * var_blur)
+            centre, evecs, half = cop, _EYE2, np.zeros(2)
+        d = (geom.samples_m - centre) @ evecs  # sample offsets in the region's axes
+        off = (cop - centre) @ evecs  # the centre of pressure in them
+        s = math.sqrt(var_blur)
         dens = np.ones(len(d))
         for k in range(2):
             if half[k] < 1e-6:
-                dens *= np.exp(-d[:, k] ** 2 / (2 * var_blur)) / math.sqrt(2 * math.pi * var_blur)
-            else:
-                dens *= (erf((d[:, k] + half[k]) / s) - erf((d[:, k] - half[k]) / s)) / (4 * half[k])
-        field_pa += total * dens
+                dens *= np.exp(-(d[:, k] - off[k]) ** 2 / (2 * var_blur)) / math.sqrt(2 * math.pi * var_blur)
+                continue
+            # (1 + g·x)/2h on [-h, h], blurred: a flat indenter tilted on the elastomer, pressure linear in the
+            # penetration, its slope g putting the centre of pressure where the solver's point forces put it. The
+            # solver's split among the points of a rigid contact is indeterminate (it jumps as points come and go);
+            # |g·h| ≤ 1 (pressure ≥ 0, centre within the middle third) bounds what that split can do to a taxel.
+            h = float(half[k])
+            g = max(-1.0 / h, min(1.0 / h, 3.0 * float(off[k]) / (h * h)))
+            x = d[:, k]
+            i0 = 0.5 * (erf((x + h) / (s * math.sqrt(2))) - erf((x - h) / (s * math.sqrt(2))))
+            phi = lambda z: np.exp(-z * z / (2 * var_blur)) / (s * math.sqrt(2 * math.pi))  # noqa: E731
+            i1 = x * i0 + var_blur * (phi(x + h) - phi(x - h))
+            dens *= (i0 + g * i1) / (2 * h)
+        field_pa += total * np.clip(dens, 0.0, None)
     return field_pa
 
 
