@@ -131,12 +131,18 @@ def record(args: argparse.Namespace, objects: dict[str, list[str]]) -> tuple[lis
         try:
             client.wait_update(10.0)
             for obj, k in plan:
-                client.call("position", cfg.open_m)
-                client.wait_until(lambda s: s.position_m >= cfg.open_m - 0.002, 30.0)
-                off = float(rng.uniform(-PLACEMENT_OFFSET_M, PLACEMENT_OFFSET_M))
-                lab.scene("place", object=obj, instance=k, offset_m=[off, 0.0],
-                          yaw_rad=float(rng.uniform(-PLACEMENT_YAW_RAD, PLACEMENT_YAW_RAD)))
-                rec = run_exploration(client, stream, lab, cfg, FINGER0_WORLD_X)
+                # as an experimenter would: a trial the controller gave up on is re-placed and run again
+                for attempt in range(1 + args.retries):
+                    client.call("position", cfg.open_m)
+                    client.wait_until(lambda s: s.position_m >= cfg.open_m - 0.002, 30.0)
+                    off = float(rng.uniform(-PLACEMENT_OFFSET_M, PLACEMENT_OFFSET_M))
+                    lab.scene("place", object=obj, instance=k, offset_m=[off, 0.0],
+                              yaw_rad=float(rng.uniform(-PLACEMENT_YAW_RAD, PLACEMENT_YAW_RAD)))
+                    rec = run_exploration(client, stream, lab, cfg, FINGER0_WORLD_X)
+                    if not rec.failures:
+                        break
+                    info.setdefault("repeated_trials", []).append({"object": obj, "index": k, "attempt": attempt,
+                                                                   "failures": list(rec.failures)})
                 trials.append(Trial(obj, k, tuple(objects[obj]), off, rec))
                 bar.update(1)
                 bar.set_postfix_str(f"{obj} #{k}" + (" FAILED" if rec.failures else ""))
@@ -256,6 +262,7 @@ def write_report(res: dict[str, Any], trials: list[Trial], objects: dict[str, li
            f"--repeats {args.repeats}" if args.from_recordings else
            f"`touchstack run adjectives --seed {args.seed} --trials-per-object {args.trials_per_object} "
            f"--hold-s {args.hold_s:g} --slide-m {args.slide_m:g} --repeats {args.repeats}`")
+    repeated = "; ".join(f"{r['object']} #{r['index']}: {r['failures']}" for r in res["bus"].get("repeated_trials", []))
     L = ["# Haptic adjectives on the rig (seed 001)", "", how + "  ", f"rig `{RIG}`, {len(objects)} objects, "
          f"{len(trials)} trials ({sum(not t.ok for t in trials)} with controller failures), "
          f"{res['sim_s']:.0f} s of device time in {res['wall_s']:.0f} s wall "
@@ -300,7 +307,8 @@ def write_report(res: dict[str, Any], trials: list[Trial], objects: dict[str, li
           f"{res['bt_clock_ratio_median']:.2f} (below 1: the host did not keep up with the rig; the trials are timed "
           "and resampled on the servo's clock, see apps/adjective_trial.py)",
           f"- command round trip (median): {res['bus'].get('command_rtt_ms_median') or float('nan'):.1f} ms",
-          f"- stream gaps: {json.dumps(res['bus'].get('stream_gaps'))}", ""]
+          f"- stream gaps: {json.dumps(res['bus'].get('stream_gaps'))}",
+          f"- trials run again after a controller failure (--retries): {repeated or 'none'}", ""]
     (out / "report.md").write_text("\n".join(L))
 
 
@@ -381,7 +389,8 @@ def run(args: argparse.Namespace) -> int:
     write_report(res, trials, objects, out, args)
     if args.json:
         Path(args.json).write_text(json.dumps(jsonable(res), indent=1))
-    print(f"\n{len(trials)} trials ({res['failed_trials']} failed), {res['sim_s']:.0f} s device time, "
+    print(f"\n{len(trials)} trials ({res['failed_trials']} failed, "
+          f"{len(bus_info.get('repeated_trials', []))} run again), {res['sim_s']:.0f} s device time, "
           f"{res['wall_s']:.0f} s wall")
     ref = res["seed_table8"]
     for k, m in res["means"].items():
@@ -401,6 +410,8 @@ def register(sub: Any) -> None:
                    help="the seed's protocol: 10 trials per object, a 10 s Hold, the seed's HMM grid (Table 6)")
     p.add_argument("--slide-m", type=float, default=0.04, help="length of each slide down the object (default 0.04)")
     p.add_argument("--repeats", type=int, default=1, help="object-wise splits per adjective (default 1)")
+    p.add_argument("--retries", type=int, default=1,
+                   help="times a trial the controller gave up on is re-placed and run again (default 1)")
     p.add_argument("--objects", nargs="+", metavar="NAME", help="a subset of haptic_materials.toml's objects")
     p.add_argument("--adjectives", nargs="+", metavar="ADJ", help="a subset of the adjectives")
     p.add_argument("--hmm-grid", choices=("seed", "small"),
