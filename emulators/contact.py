@@ -225,13 +225,24 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
     return out
 
 
+_PERP = np.array([-1.0, 1.0])
+_PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.triu_indices(n, 1)``, cached: it costs more than the rest of :func:`_bounding_rect` on a few points."""
+    if n not in _PAIRS:
+        _PAIRS[n] = np.triu_indices(n, 1)
+    return _PAIRS[n]
+
+
 def _bounding_rect(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(centre (2,), axes (2, 2) as columns, half-widths (2,)) of the smallest-area rectangle around the points.
 
     Its sides lie along some pair of points' direction (a hull edge), so a few points need few candidates. Points
     pybullet adds inside the region (a third point on a line, a fifth on a face) do not change it."""
     n = len(uv)
-    i, j = np.triu_indices(n, 1)
+    i, j = _pairs(n)
     d = uv[j] - uv[i]
     L = np.hypot(d[:, 0], d[:, 1])
     keep = L > 1e-9
@@ -239,11 +250,12 @@ def _bounding_rect(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return uv.mean(0), _EYE2, np.zeros(2)
     e1 = d[keep] / L[keep, None]  # candidate side directions
     a = uv @ e1.T  # (n, k) coordinates along each direction ...
-    b = uv @ np.stack([-e1[:, 1], e1[:, 0]], axis=1).T  # ... and across it
-    wa, wb = a.max(0) - a.min(0), b.max(0) - b.min(0)
+    b = uv @ (e1[:, ::-1] * _PERP).T  # ... and across it (the directions turned by +90°)
+    a_hi, a_lo, b_hi, b_lo = a.max(0), a.min(0), b.max(0), b.min(0)
+    wa, wb = a_hi - a_lo, b_hi - b_lo
     k = int(np.argmin(wa * wb + 1e-12 * (wa + wb)))  # ties (a line: zero area): the tightest
     ax = np.array([[e1[k, 0], -e1[k, 1]], [e1[k, 1], e1[k, 0]]])
-    mid = np.array([(a[:, k].max() + a[:, k].min()) / 2, (b[:, k].max() + b[:, k].min()) / 2])
+    mid = np.array([(a_hi[k] + a_lo[k]) / 2, (b_hi[k] + b_lo[k]) / 2])
     return ax @ mid, ax, np.array([wa[k] / 2, wb[k] / 2])
 
 
