@@ -34,9 +34,6 @@ if TYPE_CHECKING:
 
 PAD_POISSON = 0.45
 _SUBGRID = 4  # samples per taxel side
-#: a point of a loaded body this close to the pad face touches it through the elastomer: a 3 mm layer of 0.5 MPa
-#: compresses 0.1 mm under 17 kPa, a light grip spread over a fingertip pad
-TOUCH_GAP_M = 1e-4
 _EYE2 = np.eye(2)
 
 
@@ -145,6 +142,7 @@ class Contact:
     link: int
     material: Material | None
     obj: Any  # the scene object (``objects.ObjectInstance``) or None for scenery
+    gap_m: float = 0.0  # pybullet's contact distance: negative inside the pad, positive a point just off it
 
     @property
     def slip_speed_m_s(self) -> float:
@@ -190,11 +188,11 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
     cl = world.client
     pts = p.getContactPoints(bodyA=body, linkIndexA=link, physicsClientId=cl)
     loaded = {(cp[2], cp[4]) for cp in pts if cp[9] > 0.0}
-    # A rigid solver's split of a body's load among its manifold points is indeterminate: it may put it all on one
-    # end of a line contact and none on the other. An elastomer pad does not: every point of the body within the
-    # layer's compression is pressed. Those points stay (with the solver's force, maybe 0) so the contact's region
-    # is the region that touches, not the points the solver happened to load; bodies carrying no load are dropped.
-    pts = [cp for cp in pts if (cp[2], cp[4]) in loaded and (cp[9] > 0.0 or cp[8] <= TOUCH_GAP_M)]
+    # A rigid solver's split of a body's load among its manifold points is indeterminate: it may put all of it on
+    # one end of a line contact and none on the other, and a tilt of a few mrad lifts an end off. An elastomer pad
+    # carries the load wherever the body presses into it (pressure_field). So every manifold point of a loaded body
+    # stays, with its gap (the solver's force, maybe 0, is kept but not used for the shape); unloaded bodies go.
+    pts = [cp for cp in pts if (cp[2], cp[4]) in loaded]
     if not pts:
         return []
     s = p.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=cl)
@@ -221,7 +219,7 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
         slip = (rel[0] - dn * n[0], rel[1] - dn * n[1], rel[2] - dn * n[2])
         info = world.body_info(other)
         out.append(Contact(np.array(pa), np.array((u, v)), np.array(n), float(cp[9]), np.array(fric),
-                           np.array(slip), other, olink, getattr(info, "material", None), info))
+                           np.array(slip), other, olink, getattr(info, "material", None), info, float(cp[8])))
     return out
 
 
@@ -259,46 +257,72 @@ def _bounding_rect(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ax @ mid, ax, np.array([wa[k] / 2, wb[k] / 2])
 
 
+def _winkler_1d(h: float, slope: float, load_m2: float) -> tuple[float, float, float, float]:
+    """Pressure profile ∝ (D − slope·x)₊ on [−h, h] (a rigid face tilted by ``slope`` pressed into an elastomer
+    layer, each point's pressure ∝ its indentation; ``load_m2`` = ∫ indentation dx, m²). Returns (α, β, lo, hi):
+    the profile is α + β·x on [lo, hi], normalised to integrate to 1."""
+    s_ = abs(slope)
+    if s_ * h * 2 * h < load_m2:  # indented everywhere: a trapezoid over the whole span
+        d = load_m2 / (2 * h)
+        lo, hi = -h, h
+    else:  # the high end lifts off: a triangle from the deep end
+        d = math.sqrt(2 * s_ * load_m2) - s_ * h
+        lo, hi = -h, min(h, d / s_)
+    area = d * (hi - lo) - s_ * (hi * hi - lo * lo) / 2
+    alpha, beta = d / area, -s_ / area
+    if slope < 0:  # mirrored: deep at +h
+        alpha, beta, lo, hi = alpha, -beta, -hi, -lo
+    return alpha, beta, lo, hi
+
+
 def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
     """Pressure (Pa) at every sample point of ``geom`` (see the module docstring for the model)."""
     field_pa = np.zeros(len(geom.samples_m))
     groups: dict[tuple[int, int], list[Contact]] = {}
     for c in contacts:
         groups.setdefault((c.body, c.link), []).append(c)
-    h2 = (geom.elastomer_thickness_m / 2) ** 2
+    t_el, e_el = geom.elastomer_thickness_m, geom.elastomer_modulus_pa
+    h2 = (t_el / 2) ** 2
     for (_, link), cs in groups.items():
-        f = np.array([c.normal_force_n for c in cs])
-        total = float(f.sum())
+        total = float(sum(c.normal_force_n for c in cs))
+        if total <= 0.0:
+            continue
         uv = np.array([c.pad_uv_m for c in cs])
-        cop = (f[:, None] * uv).sum(0) / total
         a_m = 0.0
         obj = cs[0].obj
         if obj is not None and hasattr(obj, "patch_half_width_m"):
-            a_m = float(obj.patch_half_width_m(link, total, geom.elastomer_modulus_pa, PAD_POISSON))
+            a_m = float(obj.patch_half_width_m(link, total, e_el, PAD_POISSON))
         var_blur = h2 + a_m * a_m / 5
+        s = math.sqrt(var_blur)
         if len(cs) > 1:
             centre, evecs, half = _bounding_rect(uv)
         else:
-            centre, evecs, half = cop, _EYE2, np.zeros(2)
+            centre, evecs, half = uv[0], _EYE2, np.zeros(2)
         d = (geom.samples_m - centre) @ evecs  # sample offsets in the region's axes
-        off = (cop - centre) @ evecs  # the centre of pressure in them
-        s = math.sqrt(var_blur)
+        # the body's surface gap over the region, a plane through the manifold points' gaps (least squares)
+        ext = [k for k in range(2) if half[k] >= 1e-6]
+        slope = np.zeros(2)
+        if ext:
+            x = (uv - centre) @ evecs
+            A = np.column_stack([np.ones(len(cs))] + [x[:, k] for k in ext])
+            coef = np.linalg.lstsq(A, np.array([c.gap_m for c in cs]), rcond=None)[0]
+            slope[ext] = coef[1:]
+        width = 2 * half + 2 * max(a_m, t_el / 2)  # the region's size with the patch the elastomer spreads it to
         dens = np.ones(len(d))
         for k in range(2):
+            xk = d[:, k]
             if half[k] < 1e-6:
-                dens *= np.exp(-(d[:, k] - off[k]) ** 2 / (2 * var_blur)) / math.sqrt(2 * math.pi * var_blur)
+                dens *= np.exp(-xk ** 2 / (2 * var_blur)) / math.sqrt(2 * math.pi * var_blur)
                 continue
-            # (1 + g·x)/2h on [-h, h], blurred: a flat indenter tilted on the elastomer, pressure linear in the
-            # penetration, its slope g putting the centre of pressure where the solver's point forces put it. The
-            # solver's split among the points of a rigid contact is indeterminate (it jumps as points come and go);
-            # |g·h| ≤ 1 (pressure ≥ 0, centre within the middle third) bounds what that split can do to a taxel.
-            h = float(half[k])
-            g = max(-1.0 / h, min(1.0 / h, 3.0 * float(off[k]) / (h * h)))
-            x = d[:, k]
-            i0 = 0.5 * (erf((x + h) / (s * math.sqrt(2))) - erf((x - h) / (s * math.sqrt(2))))
-            phi = lambda z: np.exp(-z * z / (2 * var_blur)) / (s * math.sqrt(2 * math.pi))  # noqa: E731
-            i1 = x * i0 + var_blur * (phi(x + h) - phi(x - h))
-            dens *= (i0 + g * i1) / (2 * h)
+            # Winkler layer: pressure = E/t × indentation; the total load sets how deep the face sinks in (load_m2 =
+            # F·t/(E·width across)), the gaps' slope tilts it. A face sunk millimetres deep barely notices the
+            # solver's 0.1 mm tilts, and lifts off an end smoothly instead of the manifold dropping it.
+            load_m2 = total * t_el / (e_el * width[1 - k])
+            al, be, lo, hi = _winkler_1d(float(half[k]), float(slope[k]), load_m2)
+            z_lo, z_hi = (xk - lo) / s, (xk - hi) / s
+            i0 = 0.5 * (erf(z_lo / math.sqrt(2)) - erf(z_hi / math.sqrt(2)))
+            i1 = xk * i0 + s * (np.exp(-z_lo ** 2 / 2) - np.exp(-z_hi ** 2 / 2)) / math.sqrt(2 * math.pi)
+            dens *= al * i0 + be * i1
         field_pa += total * np.clip(dens, 0.0, None)
     return field_pa
 
