@@ -224,6 +224,7 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
 
 
 _PERP = np.array([-1.0, 1.0])
+_SQRT2, _SQRT_2PI = math.sqrt(2), math.sqrt(2 * math.pi)
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
@@ -308,11 +309,12 @@ def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
             coef = np.linalg.lstsq(A, np.array([c.gap_m for c in cs]), rcond=None)[0]
             slope[ext] = coef[1:]
         width = 2 * half + 2 * max(a_m, t_el / 2)  # the region's size with the patch the elastomer spreads it to
-        dens = np.ones(len(d))
+        dens: Any = None  # the product of the two axes' factors (the first one as is: 1·x would cost a call)
         for k in range(2):
             xk = d[:, k]
             if half[k] < 1e-6:
-                dens *= np.exp(-xk ** 2 / (2 * var_blur)) / math.sqrt(2 * math.pi * var_blur)
+                fk = np.exp(-xk ** 2 / (2 * var_blur)) / math.sqrt(2 * math.pi * var_blur)
+                dens = fk if dens is None else dens * fk
                 continue
             # Winkler layer: pressure = E/t × indentation; the total load sets how deep the face sinks in (load_m2 =
             # F·t/(E·width across)), the gaps' slope tilts it. A face sunk millimetres deep barely notices the
@@ -320,10 +322,11 @@ def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
             load_m2 = total * t_el / (e_el * width[1 - k])
             al, be, lo, hi = _winkler_1d(float(half[k]), float(slope[k]), load_m2)
             z_lo, z_hi = (xk - lo) / s, (xk - hi) / s
-            i0 = 0.5 * (erf(z_lo / math.sqrt(2)) - erf(z_hi / math.sqrt(2)))
-            i1 = xk * i0 + s * (np.exp(-z_lo ** 2 / 2) - np.exp(-z_hi ** 2 / 2)) / math.sqrt(2 * math.pi)
-            dens *= al * i0 + be * i1
-        field_pa += total * np.clip(dens, 0.0, None)
+            i0 = 0.5 * (erf(z_lo / _SQRT2) - erf(z_hi / _SQRT2))
+            i1 = xk * i0 + s * (np.exp(-z_lo ** 2 / 2) - np.exp(-z_hi ** 2 / 2)) / _SQRT_2PI
+            fk = al * i0 + be * i1
+            dens = fk if dens is None else dens * fk
+        field_pa += total * np.maximum(dens, 0.0)  # = np.clip(dens, 0, None), a quarter of its call cost
     return field_pa
 
 
