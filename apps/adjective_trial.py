@@ -154,6 +154,22 @@ def execute(cmd: ExploreCommand, client: GripperClient, lab: Any, finger0_world_
         raise ValueError(f"unknown exploration command {cmd.kind!r}")
 
 
+def spread_ties(t_s: np.ndarray) -> np.ndarray:
+    """Frames that arrived while the servo time stood still (the host fell behind and read several BioTac frames
+    under one joint state) spread evenly up to the next servo time, so resampling keeps every frame instead of
+    letting ties hide all but one (a squeeze's peak among them). Non-decreasing input; the last run keeps its time."""
+    out = np.asarray(t_s, float).copy()
+    i, n = 0, len(out)
+    while i < n:
+        j = i
+        while j + 1 < n and out[j + 1] == out[i]:
+            j += 1
+        if j > i and j + 1 < n:
+            out[i:j + 1] = out[i] + (out[j + 1] - out[i]) * np.arange(j + 1 - i) / (j + 1 - i)
+        i = j + 1
+    return out
+
+
 def _resample(t_s: np.ndarray, x: np.ndarray, grid: np.ndarray, nearest: bool = False) -> np.ndarray:
     """Columns of ``x`` (rows at ``t_s``) on ``grid``: linear, or the nearest earlier row (PAC blocks, labels)."""
     if nearest:
@@ -224,7 +240,7 @@ def run_exploration(client: GripperClient, stream: BioTacStream, lab: Any, cfg: 
     finally:
         poller.stop()
         client.stop_recording()
-    t_arr = np.asarray(ts)
+    t_arr = spread_ties(np.asarray(ts))
     grid = np.arange(t_arr[0], t_arr[-1], 1.0 / frame_rate_hz)
     frames = np.asarray(rows)
     n_pre = int(np.searchsorted(grid, t_arr[0] + PRECONTACT_S))

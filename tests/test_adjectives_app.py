@@ -68,8 +68,9 @@ def test_the_eps_ran_in_order_on_device_time(run_dir: Path) -> None:
         sq = st == ex.SQUEEZE
         peak = pdc[sq].max(axis=0)
         # the larger finger reaches the PDC set point; the other touches too (the floor's friction lets the two
-        # differ when the object is not perfectly centred)
-        assert peak.max() >= 150.0 - 5 and peak.min() > ex.ExploreConfig().contact_counts, (t.obj, peak)
+        # differ when the object is not perfectly centred). Resampled linearly onto 100 Hz of servo time, the peak
+        # frame can fall between grid points: up to one frame's rise (~5-8 counts on the soft objects) is lost
+        assert peak.max() >= 150.0 - 10 and peak.min() > ex.ExploreConfig().contact_counts, (t.obj, peak)
 
 
 def test_compliance_shows_in_the_squeeze(run_dir: Path) -> None:
