@@ -92,7 +92,8 @@ class Motor:
         self.current_a = 0.0
         self.spin_a = 0.0
 
-    def step(self, plant: GripperPlant, v_cmd_m_s: float, force_cap_n: float, dt_s: float) -> None:
+    def step(self, plant: GripperPlant, v_cmd_m_s: float, force_cap_n: float, dt_s: float,
+             current_mode: bool = False) -> None:
         finger = plant.finger_opening_m()
         if self.motor_m is None:
             self.motor_m = finger
@@ -106,7 +107,9 @@ class Motor:
                 self.engaged = d
         if self.engaged and (d == self.engaged or d == 0):  # the tooth is in contact: the fingers follow the motor
             self.motor_m = finger + self.engaged * half
-            plant.drive(v, force_cap_n)
+            # FORCE is the MC3001's current mode (its speed limit the set rate), where the plant models the difference
+            drive_current = getattr(plant, "drive_current", None) if current_mode else None
+            (drive_current or plant.drive)(v, force_cap_n)
         else:
             plant.drive(0.0, 0.0)
         load_a = abs(plant.applied_force_n()) / self.newton_per_amp if self.engaged else 0.0
@@ -676,7 +679,7 @@ class TeensyFirmware:
                 self.mode = "idle"
         elif self.mode == "test" and self.test is not None:
             v_cmd, cap = self._test_control(pos, flim_cap)
-        self.motor.step(self.plant, v_cmd, cap, self.dt_s)
+        self.motor.step(self.plant, v_cmd, cap, self.dt_s, current_mode=self.mode == "force")
         self.taxels.step_drift(self.t_s, self.dt_s, bool(forces.sum() > 0.5))
 
     def _test_control(self, pos: float, flim_cap: float) -> tuple[float, float]:
@@ -770,14 +773,30 @@ class TeensyFirmware:
 class ScenePlant:
     """The physics scene's two-finger gripper as the firmware's plant: the jaw actuator (opening, force-capped
     velocity drive) and the two pads' per-taxel contact forces (left pad = finger A, right = finger B; taxel i runs
-    from the palm to the tip). A rig drift fault (``ctx.faults.drift``, N) adds to every taxel's force."""
+    from the palm to the tip). A rig drift fault (``ctx.faults.drift``, N) adds to every taxel's force.
 
-    def __init__(self, gripper: Any, ctx: EmulatorContext, reflected_mass_kg: float = 0.0) -> None:
+    With a rotor (``reflected_mass_kg`` > 0) and a compliant train (``train_stiffness_n_m`` > 0) the drive is a
+    two-mass model in opening coordinates: the MC3001's current-limited velocity loop accelerates the rotor's inertia
+    reflected through the gearhead; the rotor drives the fingers through the gear train and the 3D-printed fingers'
+    bending, a spring with the gearhead's loss as damping. A drive that
+    arrives fast winds the spring past the current limit before the rotor stops: the impact of seed 000 Fig. 6,
+    lasting half a rotor-on-spring period (~20 ms), as on the real gripper, not one physics step. Without a train
+    stiffness the rotor's mass rides on the fingers (a rigid train: the impact is one solver step)."""
+
+    def __init__(self, gripper: Any, ctx: EmulatorContext, reflected_mass_kg: float = 0.0,
+                 train_stiffness_n_m: float = 0.0, train_damping_ratio: float = 0.2,
+                 velocity_loop_s: float = 0.005) -> None:
         self.jaw = gripper.jaw
-        if reflected_mass_kg > 0.0:
-            # The rotor's inertia reflected through the gearhead moves with the fingers: it is carried as finger
-            # mass, half on each, so pybullet's contact solver turns its momentum into the impact a drive that
-            # arrives fast delivers above its force limit (seed 000 Fig. 6), with no extra model here.
+        self.rotor_kg = reflected_mass_kg if train_stiffness_n_m > 0.0 else 0.0
+        self.k_n_m = train_stiffness_n_m
+        self.c_n_s_m = 2.0 * train_damping_ratio * math.sqrt(train_stiffness_n_m * reflected_mass_kg)
+        self.loop_s = velocity_loop_s
+        self.dt_s = ctx.world.dt_s
+        self.rotor_m: float | None = None  # rotor position and rate in opening units
+        self.rotor_m_s = 0.0
+        self.motor_n = 0.0  # the motor's force on the rotor along +opening, last step
+        if reflected_mass_kg > 0.0 and self.rotor_kg == 0.0:
+            # rigid train: the rotor's inertia moves with the fingers, carried as finger mass, half on each
             for j in self.jaw.joints:
                 m0 = pb.getDynamicsInfo(j.body, j.index, physicsClientId=ctx.world.client)[0]
                 pb.changeDynamics(j.body, j.index, mass=m0 + reflected_mass_kg / len(self.jaw.joints),
@@ -794,10 +813,40 @@ class ScenePlant:
         return float(self.jaw.position)
 
     def drive(self, velocity_m_s: float, max_force_n: float) -> None:
-        self.jaw.set_velocity(velocity_m_s, max(0.0, max_force_n))
+        self._drive(velocity_m_s, max_force_n, current_mode=False)
+
+    def drive_current(self, velocity_m_s: float, max_force_n: float) -> None:
+        """Current mode: the motor pushes with ``max_force_n`` toward ``velocity_m_s``'s sign, up to that rate."""
+        self._drive(velocity_m_s, max_force_n, current_mode=True)
+
+    def _drive(self, velocity_m_s: float, max_force_n: float, current_mode: bool) -> None:
+        cap = max(0.0, max_force_n)
+        if self.rotor_kg <= 0.0:
+            self.jaw.set_velocity(velocity_m_s, cap)
+            return
+        x_f, v_f = float(self.jaw.position), float(self.jaw.velocity)
+        if self.rotor_m is None or abs(self.rotor_m - x_f) > 0.005:  # power-up, or the fingers were reset
+            self.rotor_m, self.rotor_m_s = x_f, v_f
+        dt, m = self.dt_s, self.rotor_kg
+        # the train's force on the fingers (+opening): the spring, and the gearhead's loss as a damper on the rotor's
+        # motion relative to them
+        train = self.k_n_m * (self.rotor_m - x_f) + self.c_n_s_m * (self.rotor_m_s - v_f)
+        # velocity loop: carry the load and accelerate toward the set rate, within the current limit; current
+        # mode: the limit itself until the rotor reaches the set rate (a force step, not a lunge at that rate)
+        self.motor_n = max(-cap, min(cap, train + m * (velocity_m_s - self.rotor_m_s) / self.loop_s))
+        if current_mode and velocity_m_s * (velocity_m_s - self.rotor_m_s) > 0.0:  # below the speed limit
+            self.motor_n = math.copysign(cap, velocity_m_s)
+        self.rotor_m_s += dt * (self.motor_n - train) / m
+        self.rotor_m += dt * self.rotor_m_s
+        # Handed to pybullet implicitly: a velocity motor that pushes with at most the train's force toward the rate
+        # at which the damper would carry it. Stalled against an object the fingers get the full force; free, they
+        # move at that rate (a 30 g finger on an explicit damper this strong would ring at the step rate).
+        self.jaw.set_velocity(v_f + train / self.c_n_s_m, abs(train))
 
     def applied_force_n(self) -> float:
-        return float(self.jaw.effort)
+        if self.rotor_kg <= 0.0:
+            return float(self.jaw.effort)
+        return -self.motor_n
 
     def taxel_forces_n(self) -> np.ndarray:
         f = np.concatenate([np.asarray(pad.taxel_forces_n(), dtype=float) for pad in self.pads])
@@ -843,7 +892,8 @@ class TeensyGripperEmulator(DeviceEmulator):
                              '"teensy" in the rig file')
         mp = self.params["motor"]
         reflected = mp.get("rotor_inertia_kg_m2", 0.0) * (mp["gear_ratio"] / (2.0 * mp["pinion_radius_m"])) ** 2
-        return ScenePlant(gripper, self.ctx, reflected)
+        return ScenePlant(gripper, self.ctx, reflected, float(mp.get("train_stiffness_n_m", 0.0)),
+                          float(mp.get("train_damping_ratio", 0.2)), float(mp.get("velocity_loop_s", 0.005)))
 
     def start(self) -> None:
         link = self.ctx.link
