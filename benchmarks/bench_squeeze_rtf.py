@@ -6,9 +6,15 @@ spreading, footprint integration) run at each ``--sensor-hz`` rate (default 100 
 and 1000 Hz, every physics step, the worst case; the seeds' sensors sample at 24 Hz-2.2 kHz). Each reader
 recomputes its own contacts, as separate device emulators would.
 
-    python benchmarks/bench_squeeze_rtf.py [--duration 10] [--repeat 3] [--sensor-hz 100 1000] [--json]
+Solver variants ``ITER:cone|pyramid[:RESIDUAL]`` run the same trial under other pybullet solver settings; the default
+compares the rigs' settings (``world.SOLVER_ITERATIONS``/``CONE_FRICTION``, first) with exact cone friction (the
+rigs' setting before pyramid friction became the default) in the same run.
 
-Wall-clock numbers depend on what else runs on the machine: the load average is printed with them.
+    python benchmarks/bench_squeeze_rtf.py [--duration 10] [--repeat 3] [--sensor-hz 100 1000] [--variants ...]
+                                           [--json]
+
+Wall-clock numbers depend on what else runs on the machine: the load average is printed with them; "CPU RTF"
+(simulated time over this process's CPU time) is the steadier figure on a shared machine.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from typing import Any
 import pybullet as p
 
 from touchstack.emulators.squeeze import squeeze
-from touchstack.emulators.world import World
+from touchstack.emulators.world import CONE_FRICTION, SOLVER_ITERATIONS, World
 
 
 def bare_step_us(n: int = 5000) -> tuple[float, float]:
@@ -39,12 +45,20 @@ def bare_step_us(n: int = 5000) -> tuple[float, float]:
         w.close()
 
 
+def parse_variant(text: str) -> tuple[int, bool, float | None]:
+    """``ITER:FRICTION[:RESIDUAL]`` (e.g. ``50:cone``, ``50:pyramid``, ``50:cone:1e-4``) → World's solver kwargs."""
+    parts = text.split(":")
+    if len(parts) not in (2, 3) or parts[1] not in ("cone", "pyramid"):
+        raise SystemExit(f"bench_squeeze_rtf: variant {text!r} is not ITER:cone|pyramid[:RESIDUAL]")
+    return int(parts[0]), parts[1] == "cone", float(parts[2]) if len(parts) == 3 else None
+
+
 def trial(sensors: int, duration_s: float, sensor_hz: float, iterations: int = 50,
-          cone: bool = True) -> dict[str, float]:
+          cone: bool = True, residual: float | None = None) -> dict[str, Any]:
     c0 = time.process_time()
     r = squeeze("water_bottle", "full_open", 20.0, seed=0, duration_s=duration_s, sensors=sensors,
                 sensor_every=max(1, int(round(1000.0 / sensor_hz))), solver_iterations=iterations,
-                cone_friction=cone)
+                cone_friction=cone, solver_residual_threshold=residual)
     cpu = time.process_time() - c0
     steps = len(r.t_s)
     return {"real_time_factor": r.real_time_factor, "wall_us_per_step": duration_s / r.real_time_factor / steps * 1e6,
@@ -70,27 +84,28 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="best of N per case (default 3)")
     ap.add_argument("--sensor-hz", type=float, nargs="+", default=[100.0, 1000.0],
                     help="sensor model rates to run (default 100 and 1000 = every physics step)")
-    ap.add_argument("--variants", nargs="+", default=["50:cone", "50:pyramid", "20:cone"],
-                    help="solver iterations:friction model to compare (default 50:cone, the rig's, "
-                         "50:pyramid and 20:cone)")
+    rig = f"{SOLVER_ITERATIONS}:{'cone' if CONE_FRICTION else 'pyramid'}"
+    ap.add_argument("--variants", nargs="+", default=list(dict.fromkeys([rig, f"{SOLVER_ITERATIONS}:cone"])),
+                    help=f"ITER:cone|pyramid[:RESIDUAL] solver settings to compare (default {rig}, the rigs', and "
+                         f"{SOLVER_ITERATIONS}:cone; RESIDUAL: stop iterating at that squared velocity error)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     base = [bare_step_us() for _ in range(a.repeat)]
     base_wall = min(b[0] for b in base)
     base_cpu = min(b[1] for b in base)
     rows = []
+    load0 = os.getloadavg()
     for variant in a.variants:
-        it_s, fric = variant.split(":")
-        it = int(it_s)
+        it, cone, residual = parse_variant(variant)
         for hz in a.sensor_hz:
             for n in (0, 1, 2, 4) if hz == a.sensor_hz[0] else (1, 2, 4):
-                best = max((trial(n, a.duration, hz, it, fric == "cone") for _ in range(a.repeat)),
+                best = max((trial(n, a.duration, hz, it, cone, residual) for _ in range(a.repeat)),
                            key=lambda r: r["real_time_factor"])
                 best["sensors"], best["sensor_hz"], best["solver_iterations"] = n, hz, it
-                best["friction"] = fric
+                best["friction"], best["variant"] = "cone" if cone else "pyramid", variant
                 best["step_cost_vs_bare_step"] = best["wall_us_per_step"] / base_wall
                 rows.append(best)
-    out: dict[str, Any] = {"machine": machine(), "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
+    out: dict[str, Any] = {"machine": machine(), "load_average_at_start": load0, "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
                                               "cpu_us_per_step": base_cpu},
            "trial": {"object": "water_bottle", "state": "full_open", "force_n": 20.0, "gripper": "pr2",
                      "duration_s": a.duration, "physics_hz": 1000.0},
@@ -99,17 +114,24 @@ def main() -> None:
         print(json.dumps(out, indent=1))
         return
     m: dict[str, Any] = out["machine"]  # type: ignore[assignment]
-    print(f"machine: {m['cpu']} x{m['cores']}, python {m['python']}, load average {m['load_average']}")
+    print(f"machine: {m['cpu']} x{m['cores']}, python {m['python']}, load average {load0} at start, "
+          f"{m['load_average']} at end")
     print(f"baseline: bare world step {base_wall:.1f} µs wall ({base_cpu:.1f} µs CPU)")
     print(f"trial: {a.duration:g} s squeeze of water_bottle/full_open at 20 N by the PR2 gripper, 1 kHz physics, "
           f"best of {a.repeat}")
-    print(f"{'solver':>11} {'sensors':>8} {'at Hz':>7} {'RTF':>7} {'CPU RTF':>8} {'µs/step':>9} {'× bare step':>12}")
+    print(f"{'solver':>14} {'sensors':>8} {'at Hz':>7} {'RTF':>7} {'CPU RTF':>8} {'µs/step':>9} {'× bare step':>12}")
     for r in rows:
-        print(f"{str(r['solver_iterations']) + ':' + str(r['friction']):>11} {r['sensors']:>8} {r['sensor_hz']:>7g} "
+        print(f"{r['variant']:>14} {r['sensors']:>8} {r['sensor_hz']:>7g} "
               f"{r['real_time_factor']:>7.1f} "
               f"{r['cpu_real_time_factor']:>8.1f} {r['wall_us_per_step']:>9.1f} {r['step_cost_vs_bare_step']:>12.1f}")
     print("RTF: simulated / wall time; CPU RTF: simulated / this process's CPU time (setup included), what the "
           "trial reaches with a core to itself; × bare step: wall cost per step over the baseline's")
+    for variant in a.variants:
+        worst = min((r for r in rows if r["variant"] == variant and r["sensors"] > 0 and
+                     r["sensor_hz"] == a.sensor_hz[0]), key=lambda r: r["real_time_factor"], default=None)
+        if worst is not None:
+            print(f"{variant}: lowest RTF with 1-4 sensors at {a.sensor_hz[0]:g} Hz: {worst['real_time_factor']:.1f}x "
+                  f"({worst['sensors']} sensors) — {'meets' if worst['real_time_factor'] >= 10 else 'misses'} 10x")
 
 
 if __name__ == "__main__":

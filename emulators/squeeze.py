@@ -18,10 +18,11 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+import pybullet as pb
 
 from .objects import describe_objects, object_states
 from .scene import build_scene
-from .world import World
+from .world import CONE_FRICTION, SOLVER_ITERATIONS, World
 
 
 @dataclass
@@ -58,12 +59,16 @@ def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *
             gripper: str = "pr2", duration_s: float = 10.0, close_speed_m_s: float = 0.02,
             physics_hz: float = 1000.0, contact_threshold_n: float = 0.5, rest_speed_m_s: float = 0.001,
             rest_hold_s: float = 0.1, sensors: int = 0, sensor_every: int = 1,
-            solver_iterations: int = 50, cone_friction: bool = True) -> SqueezeResult:
+            solver_iterations: int | None = None, cone_friction: bool | None = None,
+            solver_residual_threshold: float | None = None) -> SqueezeResult:
     """Run one squeeze trial on a fresh world. ``sensors`` attaches that many taxel readers (a pad's per-taxel
     force computed every ``sensor_every`` steps, as a device emulator sampling at that rate would) — for the
     benchmark."""
     state = state or object_states(object_name)[0]
-    world = World(physics_hz=physics_hz, seed=seed, solver_iterations=solver_iterations, cone_friction=cone_friction)
+    world = World(physics_hz=physics_hz, seed=seed,
+                  solver_iterations=SOLVER_ITERATIONS if solver_iterations is None else solver_iterations,
+                  cone_friction=CONE_FRICTION if cone_friction is None else cone_friction,
+                  solver_residual_threshold=solver_residual_threshold)
     try:
         scene = build_scene(world, {"gripper": gripper, "objects": [{"name": object_name, "state": state,
                                                                       "instance": instance}]})
@@ -82,7 +87,9 @@ def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *
         dist = np.empty(n)
         force = np.empty(n)
         both = np.empty(n, dtype=bool)
-        g.jaw.set_velocity(-close_speed_m_s, force_n)
+        jaw, body, cl = g.jaw, g.body, world.client
+        links = [pad.link_index for pad in pads]
+        jaw.set_velocity(-close_speed_m_s, force_n)
         wall0 = time.perf_counter()
         for i in range(n):
             world.step()
@@ -90,10 +97,16 @@ def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *
                 for r in readers:
                     r._cache_step = -1  # each reader computes its own contacts, as separate devices would
                     r.taxel_forces_n()
-            fl = [pad.normal_force_n() for pad in pads]
+            # every pad's normal force from one contact query of the gripper (the sum PadModel.normal_force_n
+            # takes per pad, in the same order): one pybullet call per step instead of one per pad
+            per_link = dict.fromkeys(links, 0.0)
+            for cp in pb.getContactPoints(bodyA=body, physicsClientId=cl):
+                if cp[3] in per_link:
+                    per_link[cp[3]] += cp[9]
+            fl = list(per_link.values())
             t[i] = world.time_s
-            dist[i] = g.opening_m
-            force[i] = float(np.mean(fl))
+            dist[i] = jaw.position
+            force[i] = sum(fl) / len(fl)
             both[i] = min(fl) > contact_threshold_n
         wall = time.perf_counter() - wall0
     finally:
@@ -157,10 +170,14 @@ def register_squeeze(sub: Any) -> None:
     p.add_argument("--gripper", default="pr2", help="parallel gripper (default pr2)")
     p.add_argument("--duration", type=float, default=10.0, help="trial length in simulated s (default 10)")
     p.add_argument("--speed", type=float, default=0.02, help="closing speed of the opening in m/s (default 0.02)")
-    p.add_argument("--solver-iterations", type=int, default=50,
-                   help="pybullet solver iterations per step (default 50, the rig's; fewer run faster, less exact)")
-    p.add_argument("--pyramid-friction", action="store_true",
-                   help="Bullet's pyramid friction instead of the cone (faster, slightly anisotropic)")
+    p.add_argument("--solver-iterations", type=int, default=SOLVER_ITERATIONS,
+                   help=f"pybullet solver iterations per step (default {SOLVER_ITERATIONS}, the rigs'; fewer run "
+                        "faster, less exact)")
+    p.add_argument("--friction", choices=("cone", "pyramid"), default="cone" if CONE_FRICTION else "pyramid",
+                   help="Bullet's friction model (default %(default)s, the rigs'): the exact Coulomb cone or the "
+                        "two-direction pyramid (cheaper per contact, up to sqrt(2) more static friction diagonally)")
+    p.add_argument("--pyramid-friction", dest="friction", action="store_const", const="pyramid",
+                   help="the same as --friction pyramid")
     p.add_argument("--json", action="store_true", help="print the full result as one JSON object")
     p.add_argument("--plot", default=None, metavar="FILE.png", help="write a distance/force plot")
     p.set_defaults(func=_run_squeeze)
@@ -170,7 +187,7 @@ def _run_squeeze(args: argparse.Namespace) -> int:
     try:
         r = squeeze(args.object, args.state, args.force, seed=args.seed, instance=args.instance,
                     gripper=args.gripper, duration_s=args.duration, close_speed_m_s=args.speed,
-                    solver_iterations=args.solver_iterations, cone_friction=not args.pyramid_friction)
+                    solver_iterations=args.solver_iterations, cone_friction=args.friction == "cone")
     except (KeyError, ValueError) as e:
         print(f"touchstack emulate squeeze: error: {e.args[0] if e.args else e}", file=sys.stderr)
         return 2

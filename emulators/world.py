@@ -15,11 +15,21 @@ import pybullet as p
 import pybullet_data
 
 ASSETS = Path(__file__).parent / "assets"
+# The solver every world (every rig, the squeeze tool) runs unless told otherwise. 50 iterations: the squeeze trial's
+# results do not move from 50 to 200 (at 20-30 the open/full container's slow creep does). Pyramid friction (two
+# friction directions, each bounded by mu*N, instead of Coulomb's cone): the 10 s squeeze trial steps ~30 % faster
+# (benchmarks/bench_squeeze_rtf.py), the container states rank as with the cone and every physics test passes.
+# The cost: static friction up to sqrt(2) larger on the diagonal of the two directions (sliding friction follows the
+# slip direction, which Bullet takes as the first). cone_friction=True is exact Coulomb.
+SOLVER_ITERATIONS = 50
+CONE_FRICTION = False
 
 
 class World:
     def __init__(self, *, physics_hz: float = 1000.0, seed: int = 0, gui: bool = False,
-                 gravity_m_s2: float = -9.81, solver_iterations: int = 50, cone_friction: bool = True) -> None:
+                 gravity_m_s2: float = -9.81, solver_iterations: int = SOLVER_ITERATIONS,
+                 cone_friction: bool = CONE_FRICTION,
+                 solver_residual_threshold: float | None = None) -> None:
         if physics_hz < 1.0:
             raise ValueError(f"physics_hz must be ≥ 1, got {physics_hz}")
         self.client = p.connect(p.GUI if gui else p.DIRECT)
@@ -34,11 +44,15 @@ class World:
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
         p.setTimeStep(self.dt_s, physicsClientId=self.client)
         p.setGravity(0, 0, gravity_m_s2, physicsClientId=self.client)
-        # deterministic solver settings: fixed iterations, no sleeping bodies
-        # cone_friction=False: Bullet's pyramid (two-direction) friction, ~35 % cheaper per contact-rich step
+        # deterministic solver settings: fixed iterations, no sleeping bodies; friction model: see CONE_FRICTION
         p.setPhysicsEngineParameter(numSolverIterations=solver_iterations, deterministicOverlappingPairs=1,
                                     enableConeFriction=int(cone_friction),
                                     physicsClientId=self.client)
+        # solver_residual_threshold: stop iterating once the largest squared velocity error of a step falls below it
+        # (None: pybullet's default, in effect always the full solver_iterations); still deterministic
+        if solver_residual_threshold is not None:
+            p.setPhysicsEngineParameter(solverResidualThreshold=solver_residual_threshold,
+                                        physicsClientId=self.client)
 
     @property
     def time_s(self) -> float:
