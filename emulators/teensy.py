@@ -783,6 +783,8 @@ class ScenePlant:
     lasting half a rotor-on-spring period (~20 ms), as on the real gripper, not one physics step. Without a train
     stiffness the rotor's mass rides on the fingers (a rigid train: the impact is one solver step)."""
 
+    FINGER_RATE_S = 0.005  # smoothing of the fingers' rate in the train's damper
+
     def __init__(self, gripper: Any, ctx: EmulatorContext, reflected_mass_kg: float = 0.0,
                  train_stiffness_n_m: float = 0.0, train_damping_ratio: float = 0.2,
                  velocity_loop_s: float = 0.005) -> None:
@@ -794,6 +796,7 @@ class ScenePlant:
         self.dt_s = ctx.world.dt_s
         self.rotor_m: float | None = None  # rotor position and rate in opening units
         self.rotor_m_s = 0.0
+        self.finger_m_s = 0.0
         self.motor_n = 0.0  # the motor's force on the rotor along +opening, last step
         if reflected_mass_kg > 0.0 and self.rotor_kg == 0.0:
             # rigid train: the rotor's inertia moves with the fingers, carried as finger mass, half on each
@@ -801,6 +804,15 @@ class ScenePlant:
                 m0 = pb.getDynamicsInfo(j.body, j.index, physicsClientId=ctx.world.client)[0]
                 pb.changeDynamics(j.body, j.index, mass=m0 + reflected_mass_kg / len(self.jaw.joints),
                                  physicsClientId=ctx.world.client)
+        # The scene's linkage (grippers._couple) is a gear constraint on the fingers' rates only: solver error lets the
+        # fingers drift apart until one sits on its stop, the object off-centre. The Teensy's rack and pinion holds
+        # their positions: correct the drift at position level too (the fingers start level: open_fully zeroes both).
+        cl = ctx.world.client
+        for i in range(pb.getNumConstraints(physicsClientId=cl)):
+            cid = pb.getConstraintUniqueId(i, physicsClientId=cl)
+            info = pb.getConstraintInfo(cid, physicsClientId=cl)
+            if info[0] == gripper.body and info[2] == gripper.body and info[4] == pb.JOINT_GEAR:
+                pb.changeConstraint(cid, erp=0.05, relativePositionTarget=0.0, physicsClientId=cl)
         pads = gripper.pads
         if "left" not in pads or "right" not in pads or any(pads[k].geometry.n_taxels != c.TAXELS_PER_FINGER
                                                             for k in ("left", "right")):
@@ -826,11 +838,16 @@ class ScenePlant:
             return
         x_f, v_f = float(self.jaw.position), float(self.jaw.velocity)
         if self.rotor_m is None or abs(self.rotor_m - x_f) > 0.005:  # power-up, or the fingers were reset
-            self.rotor_m, self.rotor_m_s = x_f, v_f
+            self.rotor_m, self.rotor_m_s, self.finger_m_s = x_f, v_f, v_f
         dt, m = self.dt_s, self.rotor_kg
+        # the fingers' rate as the damper sees it, smoothed over a few steps: the 30 g fingers' own step-to-step
+        # jitter (a stalled finger against a compliant wall, a joint stop) fed back through a damper this strong
+        # would ring at the step rate
+        self.finger_m_s += (v_f - self.finger_m_s) * min(1.0, dt / self.FINGER_RATE_S)
+        spring = self.k_n_m * (self.rotor_m - x_f)
         # the train's force on the fingers (+opening): the spring, and the gearhead's loss as a damper on the rotor's
         # motion relative to them
-        train = self.k_n_m * (self.rotor_m - x_f) + self.c_n_s_m * (self.rotor_m_s - v_f)
+        train = spring + self.c_n_s_m * (self.rotor_m_s - self.finger_m_s)
         # velocity loop: carry the load and accelerate toward the set rate, within the current limit; current
         # mode: the limit itself until the rotor reaches the set rate (a force step, not a lunge at that rate)
         self.motor_n = max(-cap, min(cap, train + m * (velocity_m_s - self.rotor_m_s) / self.loop_s))
@@ -839,9 +856,9 @@ class ScenePlant:
         self.rotor_m_s += dt * (self.motor_n - train) / m
         self.rotor_m += dt * self.rotor_m_s
         # Handed to pybullet implicitly: a velocity motor that pushes with at most the train's force toward the rate
-        # at which the damper would carry it. Stalled against an object the fingers get the full force; free, they
-        # move at that rate (a 30 g finger on an explicit damper this strong would ring at the step rate).
-        self.jaw.set_velocity(v_f + train / self.c_n_s_m, abs(train))
+        # at which spring and damper balance on the fingers. Stalled against an object they get the full force;
+        # free, they move at that rate.
+        self.jaw.set_force(-train)  # positive squeezes
 
     def applied_force_n(self) -> float:
         if self.rotor_kg <= 0.0:
