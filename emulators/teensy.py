@@ -776,12 +776,13 @@ class ScenePlant:
     from the palm to the tip). A rig drift fault (``ctx.faults.drift``, N) adds to every taxel's force.
 
     With a rotor (``reflected_mass_kg`` > 0) and a compliant train (``train_stiffness_n_m`` > 0) the drive is a
-    two-mass model in opening coordinates: the MC3001's current-limited velocity loop accelerates the rotor's inertia
-    reflected through the gearhead; the rotor drives the fingers through the gear train and the 3D-printed fingers'
-    bending, a spring with the gearhead's loss as damping. A drive that
-    arrives fast winds the spring past the current limit before the rotor stops: the impact of seed 000 Fig. 6,
-    lasting half a rotor-on-spring period (~20 ms), as on the real gripper, not one physics step. Without a train
-    stiffness the rotor's mass rides on the fingers (a rigid train: the impact is one solver step)."""
+    two-mass model in opening coordinates: the MC3001's current-limited velocity loop (or its current mode, for FORCE)
+    accelerates the rotor's inertia reflected through the gearhead; the rotor drives the fingers through the gear
+    train and the 3D-printed fingers' bending, a spring with the gearhead's loss as damping, whose force the fingers
+    get (pybullet torque mode). A drive that arrives fast winds the spring past the current limit before the rotor
+    stops: the impact of seed 000 Fig. 6, lasting tens of milliseconds as on the real gripper, not one physics step.
+    Without a train stiffness the rotor's mass rides on the fingers (a rigid train: the impact is one solver step).
+    """
 
     FINGER_RATE_S = 0.005  # smoothing of the fingers' rate in the train's damper
 
@@ -840,9 +841,8 @@ class ScenePlant:
         if self.rotor_m is None or abs(self.rotor_m - x_f) > 0.005:  # power-up, or the fingers were reset
             self.rotor_m, self.rotor_m_s, self.finger_m_s = x_f, v_f, v_f
         dt, m = self.dt_s, self.rotor_kg
-        # the fingers' rate as the damper sees it, smoothed over a few steps: the 30 g fingers' own step-to-step
-        # jitter (a stalled finger against a compliant wall, a joint stop) fed back through a damper this strong
-        # would ring at the step rate
+        # the fingers' rate as the damper sees it, smoothed over a few steps: a damper this strong on 60 g fingers,
+        # explicit in pybullet's step, would ring at the step rate on their step-to-step jitter
         self.finger_m_s += (v_f - self.finger_m_s) * min(1.0, dt / self.FINGER_RATE_S)
         spring = self.k_n_m * (self.rotor_m - x_f)
         # the train's force on the fingers (+opening): the spring, and the gearhead's loss as a damper on the rotor's
@@ -855,9 +855,6 @@ class ScenePlant:
             self.motor_n = math.copysign(cap, velocity_m_s)
         self.rotor_m_s += dt * (self.motor_n - train) / m
         self.rotor_m += dt * self.rotor_m_s
-        # Handed to pybullet implicitly: a velocity motor that pushes with at most the train's force toward the rate
-        # at which spring and damper balance on the fingers. Stalled against an object they get the full force;
-        # free, they move at that rate.
         self.jaw.set_force(-train)  # positive squeezes
 
     def applied_force_n(self) -> float:
