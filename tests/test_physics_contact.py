@@ -92,3 +92,44 @@ def test_slip_vibration_frequency_is_speed_over_texture_period() -> None:
     rough = SlipVibration(np.random.default_rng(0), broadband=0.0)
     r = np.array([rough.step(dt, [c(0, 0, 2.0, (0, v, 0), "sandpaper")]) for _ in range(5000)])
     assert np.std(r) > np.std(sig)  # sandpaper is rougher than denim
+
+
+def test_rigid_solver_split_does_not_move_the_load_between_taxels() -> None:
+    """A cylinder across a 7-taxel row (seed 002's Teensy pad): the rigid solver may load one end of the line, both,
+    or add a middle point; the elastomer carries the load over the line that touches either way."""
+    g = PadGeometry.from_table("teensy", {"link": "pad", "rows": 7, "cols": 1, "pitch_m": [0.0085, 0.0085],
+                                          "taxel_m": [0.007, 0.010], "elastomer_thickness_m": 0.003,
+                                          "elastomer_modulus_pa": 5e5})
+
+    def pt(v: float, f: float, gap: float = -1e-5) -> Contact:
+        return Contact(np.zeros(3), np.array([-0.001, v]), np.array([1.0, 0, 0]), f, np.zeros(3), np.zeros(3), 1, 0,
+                       None, None, gap)
+
+    even = taxel_forces_n(g, [pt(-0.006, 9.0), pt(0.006, 9.0)])
+    one_end = taxel_forces_n(g, [pt(-0.006, 18.0), pt(0.006, 0.0)])  # a manifold point the solver left unloaded
+    middle = taxel_forces_n(g, [pt(-0.006, 4.0), pt(0.006, 4.0), pt(0.0002, 10.0)])
+    assert one_end == pytest.approx(even, rel=1e-6, abs=1e-9)
+    assert middle == pytest.approx(even, rel=1e-6, abs=1e-9)
+    # an end lifting off the pad shifts the load smoothly, never by a jump
+    prev = None
+    for gap in np.linspace(0.0, 0.01, 41):
+        f = taxel_forces_n(g, [pt(-0.006, 18.0), pt(0.006, 0.0, gap)]).sum()
+        if prev is not None:
+            assert abs(f - prev) < 0.02 * even.sum()
+        prev = f
+
+
+def test_tilted_face_loads_the_deep_end() -> None:
+    """A flat face along the row (a block face-on), one end 1 mm off the pad: the deep end's taxels carry more."""
+    g = PadGeometry.from_table("teensy", {"link": "pad", "rows": 7, "cols": 1, "pitch_m": [0.0085, 0.0085],
+                                          "taxel_m": [0.007, 0.010], "elastomer_thickness_m": 0.003,
+                                          "elastomer_modulus_pa": 5e5})
+
+    def pt(u: float, gap: float) -> Contact:
+        return Contact(np.zeros(3), np.array([u, 0.0]), np.array([1.0, 0, 0]), 9.0, np.zeros(3), np.zeros(3), 1, 0,
+                       None, None, gap)
+
+    level = taxel_forces_n(g, [pt(-0.025, 0.0), pt(0.025, 0.0)])
+    tilted = taxel_forces_n(g, [pt(-0.025, 0.0), pt(0.025, 0.001)])
+    assert level[1:6] == pytest.approx(level[1:6].mean(), rel=0.02)  # level: even along the face
+    assert tilted[1] > 1.3 * tilted[5] and tilted.sum() == pytest.approx(level.sum(), rel=0.02)

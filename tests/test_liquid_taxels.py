@@ -1,0 +1,53 @@
+"""Seed 000 §III on the Teensy rig, in lockstep simulation time: a rigid dummy of a full bottle's weight, grasped,
+lifted and rolled at 0.6 Hz. Its rigid contact with the pads must not make taxel noise of its own: the share of the
+pad's load the taxels see does not jump as the solver moves load among its contact points, no step-to-step force
+impulses (a finger on its stop), and the streamed taxels' high-pass feature stays far below what that chatter made
+(0.6 N, as high as full bottles)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from touchstack.control.grasp import WristRoll
+from touchstack.emulators.rig import Rig
+from touchstack.perception.container import highpass_feature
+
+ROLL = WristRoll(frequency_hz=0.6, amplitude_rad=0.6)
+
+
+def test_rolled_dummy_taxels_follow_the_pad_force(tmp_path: Path) -> None:
+    with Rig("liquid-teensy", seed=0, manual=True, device_dir=tmp_path / "dev") as rig:
+        rig.advance(0.05)
+        rig.scene_command("place", object="dummy", state=None, instance=0, yaw_rad=0.0)
+        emu = rig.emulator("gripper")
+        for line in ("ILIM 600", "FLIM 30", "VLIM 50", "POS 100"):
+            emu.on_bytes((line + "\n").encode(), rig.time_s)
+        rig.advance(1.5)
+        for line in ("VLIM 10", "FLIM 20", "FORCE 20"):  # the switching grasp's approach, then its probe
+            emu.on_bytes((line + "\n").encode(), rig.time_s)
+        rig.advance(3.0)
+        rig.scene_command("lift", height_m=0.08, duration_s=1.0)
+        rig.advance(1.5)
+        ts = np.arange(0.0, 3.0 + 1e-9, 0.01)
+        rig.scene_command("wrist_trajectory", points=[[float(t), ROLL.angle_rad(float(t))] for t in ts])
+        pads = rig.scene.gripper.pads
+        share, total, t_s, frames = [], [], [], []
+        for k in range(3000):
+            rig.advance(0.001)
+            f = [pads[n].normal_force_n() for n in ("left", "right")]
+            s = [float(pads[n].taxel_forces_n().sum()) for n in ("left", "right")]
+            total.append(f)
+            share.append([si / max(fi, 1e-9) for si, fi in zip(s, f)])
+            if k % 5 == 0:  # the apps' 200 Hz stream
+                t_s.append(rig.time_s)
+                frames.append(np.asarray(emu.fw.sample().taxels_mn, dtype=float) / 1000.0)
+    share_a, total_a = np.array(share), np.array(total)
+    assert total_a.min() > 5.0  # held throughout
+    assert np.abs(np.diff(share_a, axis=0)).max() < 0.03
+    assert np.abs(np.diff(total_a, axis=0)).max() < 3.0
+    t, x = np.array(t_s), np.array(frames)
+    w = t >= t[0] + 0.5  # past the roll's start (it starts at full speed)
+    _, sigma = highpass_feature(t[w], x[w])
+    assert sigma < 0.15
