@@ -174,17 +174,23 @@ class Scaler:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """Grids and CV settings. Defaults: C over 1e-3..10 in half decades, a over 0..1 in quarters (plus the combined
-    point), decision thresholds -1.5..2 in SVM margin units (free: no extra fits), 8 seed-rule validation splits (9 x 6 x 8 = 432 SVM fits per
-    adjective, which keeps a full training run within a few minutes on 2 cores)."""
+    """Grids and CV settings.
+
+    C over 1e-3..10 in half decades; the MKL mixing weight a over 0..1 in quarters, plus the centred-kernel-alignment
+    weight fitted on each training fold (``mkl_alignment``); decision thresholds -1.5..2 in SVM margin units (free: no
+    extra fits). Validation: ``n_repeats`` x ``n_splits``-fold object-wise CV (every positive object is held out once
+    per repeat; at least 2 folds). 6 kernels x 9 C x 5 folds x 2 repeats = 540 SVM fits per adjective."""
 
     c_grid: tuple[float, ...] = tuple(float(c) for c in np.logspace(-3, 1, 9))
     a_grid: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     thresholds: tuple[float, ...] = tuple(float(t) for t in np.round(np.linspace(-1.5, 2.0, 36), 3))
-    n_splits: int = 8
+    n_splits: int = 5  # object-wise validation folds per repeat
+    n_repeats: int = 2  # repeats of the fold assignment (averaged: less selection noise)
     seed: int = 0
     log_static: bool = True
     log_dynamic: bool = False
+    mkl_alignment: bool = True  # offer MKL the alignment-maximising weight as one more candidate
+    cv_pooled: bool = False  # score pooled out-of-fold decisions instead of the mean per-fold F1
     smooth_c: int = 1  # half-width (grid steps) of the neighbourhood averaging of CV scores along C
     smooth_thresholds: int = 2  # ... and along the threshold
 
@@ -203,6 +209,51 @@ def _fit_svc(k: Array, y: NDArray, c: float):  # type: ignore[no-untyped-def]
     from sklearn.svm import SVC
 
     return SVC(kernel="precomputed", C=c, class_weight="balanced").fit(k, y)
+
+
+def validation_folds(labels: NDArray, object_ids: NDArray, n_folds: int,
+                     rng: np.random.Generator) -> list[tuple[NDArray[np.int64], NDArray[np.int64]]]:
+    """Object-wise stratified k-fold: positive objects, then negative objects, shuffled and dealt round-robin into
+    ``n_folds`` (>= 2) folds, all trials of an object in one fold. A class with a single object has its trials dealt
+    instead (the seed's special case for one-positive adjectives). Every fold's training side keeps both classes.
+    Returns (train rows, validation rows) per non-empty fold."""
+    labels = np.asarray(labels)
+    object_ids = np.asarray(object_ids)
+    ol = object_labels(labels, object_ids)
+    k = max(2, int(n_folds))
+    fold = np.full(len(labels), -1)
+    start = 0
+    for cls in (1, 0):
+        objs = np.array(sorted(o for o, v in ol.items() if v == cls))
+        if len(objs) == 0:
+            raise ValueError(f"validation folds need positive and negative objects; class {cls} has none")
+        if len(objs) == 1:
+            rows = rng.permutation(np.flatnonzero(object_ids == objs[0]))
+            if len(rows) < 2:
+                raise ValueError(f"class {cls} has one object with {len(rows)} trial; need 2 trials to validate")
+            units = [rows[i:i + 1] for i in range(len(rows))]
+        else:
+            units = [np.flatnonzero(object_ids == o) for o in rng.permutation(objs)]
+        for i, u in enumerate(units):
+            fold[u] = (start + i) % k
+        start += len(units)
+    return [(np.flatnonzero(fold != f), np.flatnonzero(fold == f)) for f in range(k) if np.any(fold == f)]
+
+
+def alignment_weight(ks: Array, kd: Array, y: NDArray, steps: int = 101) -> float:
+    """The a in [0, 1] maximising the centred alignment <Kc, tt^T>_F / ||Kc||_F of K = a Ks + (1 - a) Kd with the
+    labels t = +-1 (Cortes, Mohri & Rostamizadeh's alignment-based kernel weights, two kernels: a 1-D search)."""
+    t = np.where(np.asarray(y) == 1, 1.0, -1.0)
+
+    def centre(k: Array) -> Array:
+        return k - k.mean(axis=0)[None, :] - k.mean(axis=1)[:, None] + k.mean()
+
+    cs, cd = centre(ks), centre(kd)
+    m_ss, m_dd, m_sd = float(np.sum(cs * cs)), float(np.sum(cd * cd)), float(np.sum(cs * cd))
+    b_s, b_d = float(t @ cs @ t), float(t @ cd @ t)
+    a = np.linspace(0.0, 1.0, steps)
+    norm = np.sqrt(np.maximum(a * a * m_ss + 2 * a * (1 - a) * m_sd + (1 - a) ** 2 * m_dd, 1e-300))
+    return float(a[int(np.argmax((a * b_s + (1 - a) * b_d) / norm))])
 
 
 @dataclass
@@ -243,64 +294,119 @@ class AdjectiveClassifiers:
         return self.decision(kind, static, dynamic) > self.models[kind].threshold
 
 
-def a_values(kind: str, cfg: TrainConfig, p_static: int, p_dynamic: int) -> tuple[float, ...]:
-    """The kernel mixing values each classifier kind may use (see the module docstring)."""
+ALIGN = -1.0  # marks the alignment-weight candidate among the a values
+
+
+def a_values(kind: str, cfg: TrainConfig, p_static: int = 0, p_dynamic: int = 0) -> tuple[float, ...]:
+    """The kernel mixing values each classifier kind may use (see the module docstring): combined is the
+    concatenation of the two unit-trace feature blocks, i.e. a = 1/2; ALIGN stands for the alignment weight."""
     if kind == "static":
         return (1.0,)
     if kind == "dynamic":
         return (0.0,)
     if kind == "combined":
-        return (p_static / (p_static + p_dynamic),)
-    return cfg.a_grid
+        return (0.5,)
+    return tuple(sorted(set(cfg.a_grid) | {0.0, 1.0})) + ((ALIGN,) if cfg.mkl_alignment else ())
+
+
+def block_traces(s: Array, d: Array) -> tuple[float, float]:
+    """Mean squared norm of the rows of each scaled feature block: dividing a block's linear kernel by it gives the
+    kernel unit mean diagonal (unit trace per trial), so the two kernels enter a mix on one scale."""
+    return (max(float(np.mean(np.sum(s * s, axis=1))), 1e-12), max(float(np.mean(np.sum(d * d, axis=1))), 1e-12))
+
+
+def _kernels(data: AdjectiveData, cfg: TrainConfig, fit_rows: NDArray[np.int64],
+             ) -> tuple[Scaler, Scaler, Array, Array, Array, Array]:
+    """Scalers fitted on ``fit_rows`` only; unit-trace linear kernels (normalised on ``fit_rows``) of every row
+    against ``fit_rows``. Returns (static scaler, dynamic scaler, S/sqrt(tau_s), D/sqrt(tau_d), Ks, Kd)."""
+    ss = Scaler.fit(data.static[fit_rows], cfg.log_static)
+    sd = Scaler.fit(data.dynamic[fit_rows], cfg.log_dynamic)
+    s, d = ss(data.static), sd(data.dynamic)
+    ts, td = block_traces(s[fit_rows], d[fit_rows])
+    s, d = s / math.sqrt(ts), d / math.sqrt(td)
+    return ss, sd, s, d, s @ s[fit_rows].T, d @ d[fit_rows].T
+
+
+def cv_scores(data: AdjectiveData, cfg: TrainConfig, rows: Sequence[float], rng: np.random.Generator) -> Array:
+    """Validation F1 for every (a in rows, C, threshold): per repeat, object-wise k-fold (``validation_folds``);
+    scalers, unit-trace kernels and the alignment weight refitted on each training fold; F1 on each validation fold
+    that holds positives, averaged over those folds (as the seed scores a held-out set), or with ``cfg.cv_pooled`` the
+    F1 of the out-of-fold decisions pooled over all folds; averaged over repeats."""
+    y = data.labels
+    thr = np.asarray(cfg.thresholds, float)
+    score = np.zeros((len(rows), len(cfg.c_grid), len(thr)))
+    for _ in range(max(1, cfg.n_repeats)):
+        oof = np.zeros((len(rows), len(cfg.c_grid), len(y)))
+        per_fold = np.zeros_like(score)
+        n_scored = 0
+        for tr, te in validation_folds(y, data.object_ids, cfg.n_splits, rng):
+            _, _, _, _, ks, kd = _kernels(data, cfg, tr)
+            scored = bool(np.any(y[te] == 1))
+            n_scored += scored
+            for i, a in enumerate(rows):
+                if a == ALIGN:
+                    a = alignment_weight(ks[tr], kd[tr], y[tr])
+                k = a * ks + (1 - a) * kd
+                for j, c in enumerate(cfg.c_grid):
+                    oof[i, j, te] = _fit_svc(k[tr], y[tr], c).decision_function(k[te])
+                    if scored:
+                        per_fold[i, j] += f1_at_thresholds(oof[i, j, te], y[te], thr)
+        if cfg.cv_pooled:
+            for i in range(len(rows)):
+                for j in range(len(cfg.c_grid)):
+                    score[i, j] += f1_at_thresholds(oof[i, j], y, thr)
+        else:
+            score += per_fold / max(n_scored, 1)
+    return score / max(1, cfg.n_repeats)
+
+
+def _smooth(score: Array, size: tuple[int, int, int]) -> Array:
+    # average each grid point with its neighbours: the winner of a noisy grid is then a point that is good over a
+    # neighbourhood, not a lucky spike (a guard against the winner's curse)
+    if all(s <= 1 for s in size):
+        return score
+    from scipy.ndimage import uniform_filter
+
+    return np.asarray(uniform_filter(score, size=size, mode="nearest"))
 
 
 def train_adjective(name: str, data: AdjectiveData, cfg: TrainConfig = TrainConfig(),
                     kinds: Sequence[str] = KINDS) -> AdjectiveClassifiers:
-    """Fit the scalers and, for each kind, choose (a, C, threshold) by mean F1 over ``cfg.n_splits`` seed-rule
-    validation splits of ``data`` (objects only; nothing outside ``data`` is seen), then refit on all of ``data``."""
+    """Choose (a, C, threshold) for each kind by object-wise CV inside ``data`` (nothing outside ``data`` is seen;
+    see ``cv_scores``), then refit scalers and SVMs on all of ``data``."""
     y = data.labels
     if y.min() == y.max():
         raise ValueError(f"adjective {name!r}: training data has only label {y[0]}; need positives and negatives")
-    ss = Scaler.fit(data.static, cfg.log_static)
-    sd = Scaler.fit(data.dynamic, cfg.log_dynamic)
-    s, d = ss(data.static), sd(data.dynamic)
-    ps, pd = s.shape[1], d.shape[1]
-    ks, kd = s @ s.T / ps, d @ d.T / pd
     rng = np.random.default_rng([cfg.seed, int.from_bytes(name.encode()[:8].ljust(8, b"\0"), "little")])
-    masks = [seed_split(y, data.object_ids, rng) for _ in range(cfg.n_splits)]
-    folds = [(np.flatnonzero(tr), np.flatnonzero(te)) for tr, te in masks]
+    rows = sorted({a for k in kinds for a in a_values(k, cfg)})  # ALIGN (-1) first
+    score = cv_scores(data, cfg, rows, rng)
+    # not along a: that would pull MKL's pure-kernel end points (a = 0, 1) towards their neighbours
+    score = _smooth(score, (1, 2 * cfg.smooth_c + 1, 2 * cfg.smooth_thresholds + 1))
     thr = np.asarray(cfg.thresholds, float)
-    grid_a = sorted({a for k in kinds for a in a_values(k, cfg, ps, pd)})
-    # mean validation F1 for each (a, C, threshold)
-    score = np.zeros((len(grid_a), len(cfg.c_grid), len(thr)))
-    for i, a in enumerate(grid_a):
-        k = a * ks + (1 - a) * kd
-        for j, c in enumerate(cfg.c_grid):
-            for tr, te in folds:
-                m = _fit_svc(k[np.ix_(tr, tr)], y[tr], c)
-                score[i, j] += f1_at_thresholds(m.decision_function(k[np.ix_(te, tr)]), y[te], thr)
-    score /= len(folds)
-    if cfg.smooth_c or cfg.smooth_thresholds:
-        # average each grid point with its neighbours along C and threshold: the winner of a noisy grid is then a
-        # point that is good over a neighbourhood, not a lucky spike (a guard against the winner's curse)
-        from scipy.ndimage import uniform_filter
-
-        score = uniform_filter(score, size=(1, 2 * cfg.smooth_c + 1, 2 * cfg.smooth_thresholds + 1), mode="nearest")
+    everything = np.arange(len(y))
+    ss, sd, s, d, ks, kd = _kernels(data, cfg, everything)
+    # s, d are the blocks divided by sqrt(trace): fold that divisor into the weights over the scaled features
+    ts, td = block_traces(ss(data.static), sd(data.dynamic))
     models: dict[str, LinearAdjectiveModel] = {}
     for kind in kinds:
-        ia = [grid_a.index(a) for a in a_values(kind, cfg, ps, pd)]
+        ia = [rows.index(a) for a in a_values(kind, cfg)]
         sub = score[ia]
-        best = sub.max()
-        # ties: the smallest a index, then the smallest C (strongest regularisation), then the median tied threshold
+        best = float(sub.max())
+        # ties: the first candidate (alignment, then ascending a), then the smallest C (strongest regularisation),
+        # then the median tied threshold
         i, j = next((i, j) for i in range(sub.shape[0]) for j in range(sub.shape[1]) if sub[i, j].max() == best)
         tied = np.flatnonzero(sub[i, j] == best)
         t = float(thr[tied[len(tied) // 2]])
-        a, c = grid_a[ia[i]], float(cfg.c_grid[j])
+        a = rows[ia[i]]
+        if a == ALIGN:
+            a = alignment_weight(ks, kd, y)
+        c = float(cfg.c_grid[j])
         m = _fit_svc(a * ks + (1 - a) * kd, y, c)
         coef = m.dual_coef_[0]
         sv = m.support_
-        models[kind] = LinearAdjectiveModel(kind, a, c, t, (a / ps) * (coef @ s[sv]), ((1 - a) / pd) * (coef @ d[sv]),
-                                            float(m.intercept_[0]), float(best))
+        models[kind] = LinearAdjectiveModel(kind, a, c, t, (a / math.sqrt(ts)) * (coef @ s[sv]),
+                                            ((1 - a) / math.sqrt(td)) * (coef @ d[sv]),
+                                            float(m.intercept_[0]), best)
     n_pos = sum(object_labels(y, data.object_ids).values())
     return AdjectiveClassifiers(name, ss, sd, models, len(y), n_pos)
 
@@ -370,8 +476,13 @@ def nested_evaluate(data: Mapping[str, AdjectiveData], repeats: int = 1, seed: i
                     on_result: Callable[[int, str], None] | None = None) -> dict:
     """Generalisation estimate inside one file: for each repeat and adjective, carve an outer test split by the seed's
     rule (eq. 1), train on the rest exactly as ``train_all`` does (its inner CV never sees the outer test objects),
-    and evaluate on the outer test objects. Returns per-repeat results and their means."""
+    and evaluate on the outer test objects. Returns per-repeat results and their means.
+
+    Adjectives with a single positive object in ``data`` can only be tested on held-out trials of that object (the
+    seed's special case), not on an unseen object; they are named in ``trial_split_adjectives`` and left out of
+    ``means_object_wise`` (the means over the remaining averaged adjectives, every test object unseen)."""
     runs = []
+    single = sorted(a for a, d in data.items() if sum(object_labels(d.labels, d.object_ids).values()) == 1)
     for r in range(repeats):
         rng = np.random.default_rng([seed, r])
         splits = {a: seed_split(d.labels, d.object_ids, rng) for a, d in data.items()}
@@ -384,12 +495,18 @@ def nested_evaluate(data: Mapping[str, AdjectiveData], repeats: int = 1, seed: i
                 on_result(r, m.adjective)
         res = evaluate(models, test)
         res["hyperparameters"] = {a: {k: m.models[k].hyperparameters() for k in m.models} for a, m in models.items()}
+        res["means_object_wise"] = mean_scores({a: v for a, v in res["per_adjective"].items() if a not in single})
         runs.append(res)
     kinds = list(runs[0]["means"])
-    means = {k: {m: float(np.mean([r["means"][k][m] for r in runs])) for m in ("precision", "recall", "f1")}
-             for k in kinds}
+
+    def over_runs(key: str) -> dict[str, dict[str, float]]:
+        return {k: {m: float(np.mean([r[key][k][m] for r in runs])) for m in ("precision", "recall", "f1")}
+                for k in kinds}
+
     sd = {k: float(np.std([r["means"][k]["f1"] for r in runs])) for k in kinds}
-    return {"means": means, "f1_sd_over_repeats": sd, "repeats": runs}
+    return {"means": over_runs("means"), "f1_sd_over_repeats": sd, "means_object_wise": over_runs("means_object_wise"),
+            "trial_split_adjectives": single,
+            "object_wise_averaged_over": [a for a in runs[0]["averaged_over"] if a not in single], "repeats": runs}
 
 
 # ---------------------------------------------------------------- save / load

@@ -11,7 +11,7 @@ import pytest
 from touchstack.perception import adjectives as ad
 
 PHAC2 = Path("/work/shared/data/phac2/phac2_train.npz")
-FAST = ad.TrainConfig(c_grid=(0.01, 0.1, 1.0), a_grid=(0.0, 0.5, 1.0), n_splits=3)
+FAST = ad.TrainConfig(c_grid=(0.01, 0.1, 1.0), a_grid=(0.0, 0.5, 1.0), n_splits=3, n_repeats=1)
 
 
 @pytest.fixture(scope="module")
@@ -82,14 +82,16 @@ def test_collapsed_linear_model_matches_the_kernel_svm(phac2: dict[str, ad.Adjec
     m = ad.train_adjective("hard", d.subset(tr), FAST)
     lm = m.models["mkl"]
     s, dy = m.static_scaler(d.static), m.dynamic_scaler(d.dynamic)
-    k = lm.a * s @ s.T / s.shape[1] + (1 - lm.a) * dy @ dy.T / dy.shape[1]
+    ts, td = ad.block_traces(s[tr], dy[tr])  # unit-trace kernels, normalised on the training rows
+    k = lm.a * s @ s.T / ts + (1 - lm.a) * dy @ dy.T / td
     svc = SVC(kernel="precomputed", C=lm.c, class_weight="balanced").fit(k[np.ix_(tr, tr)], d.labels[tr])
     want = svc.decision_function(k[np.ix_(te, tr)])
     np.testing.assert_allclose(m.decision("mkl", d.static[te], d.dynamic[te]), want, rtol=1e-6, atol=1e-6)
     assert m.models["static"].a == 1.0 and m.models["dynamic"].a == 0.0
-    assert m.models["combined"].a == pytest.approx(188 / 204)
-    # the MKL search includes every other kind's kernel family point, so its CV score is at least theirs on a=0/1
-    assert lm.cv_f1 >= max(m.models["static"].cv_f1, m.models["dynamic"].cv_f1) - 1e-12
+    # combined = the concatenation of the two unit-trace blocks: equal weight, not 188 : 16
+    assert m.models["combined"].a == 0.5
+    # the MKL search includes every other kind's kernel family point, so its CV score is at least theirs
+    assert lm.cv_f1 >= max(m.models[k].cv_f1 for k in ("static", "dynamic", "combined")) - 1e-12
 
 
 def test_train_save_load_evaluate_round_trip(phac2: dict[str, ad.AdjectiveData], tmp_path: Path) -> None:
@@ -114,7 +116,8 @@ def test_train_save_load_evaluate_round_trip(phac2: dict[str, ad.AdjectiveData],
 
 
 def test_evaluate_names_a_missing_adjective(phac2: dict[str, ad.AdjectiveData]) -> None:
-    m = ad.train_adjective("hard", phac2["hard"], ad.TrainConfig(c_grid=(0.1,), a_grid=(0.0, 1.0), n_splits=1))
+    m = ad.train_adjective("hard", phac2["hard"], ad.TrainConfig(c_grid=(0.1,), a_grid=(0.0, 1.0), n_splits=2,
+                                                                 n_repeats=1, mkl_alignment=False))
     with pytest.raises(KeyError, match="soft"):
         ad.evaluate({"hard": m}, {"hard": phac2["hard"], "soft": phac2["soft"]})
 
@@ -129,3 +132,53 @@ def test_feature_file_round_trip_and_errors(phac2: dict[str, ad.AdjectiveData], 
         ad.load_feature_file(tmp_path / "bad.npz")
     with pytest.raises(FileNotFoundError, match="not found"):
         ad.load_feature_file(tmp_path / "nope.npz")
+
+
+def test_validation_folds_are_object_wise_and_hold_every_positive_object_out_once(
+        phac2: dict[str, ad.AdjectiveData]) -> None:
+    for name in ("smooth", "bumpy", "crinkly", "nice"):
+        d = phac2[name]
+        folds = ad.validation_folds(d.labels, d.object_ids, 5, np.random.default_rng(3))
+        held = np.concatenate([te for _, te in folds])
+        assert np.array_equal(np.sort(held), np.arange(len(d.labels))), name  # every trial validated exactly once
+        pos_objects = {o for o, v in ad.object_labels(d.labels, d.object_ids).items() if v}
+        for tr, te in folds:
+            assert d.labels[tr].min() == 0 and d.labels[tr].max() == 1, name  # both classes left to train on
+            straddle = _objects(tr, d) & _objects(te, d)
+            if len(pos_objects) == 1:  # one positive object: its trials are dealt, nothing else straddles
+                assert straddle <= pos_objects, name
+            else:
+                assert not straddle, name
+
+
+def test_validation_folds_spread_positive_objects_over_folds() -> None:
+    obj = np.repeat(np.arange(20), 10)
+    y = (obj < 5).astype(int)
+    folds = ad.validation_folds(y, obj, 5, np.random.default_rng(0))
+    assert [len(set(obj[te][y[te] == 1])) for _, te in folds] == [1] * 5
+    assert sorted(len(set(obj[te])) for _, te in folds) == [4] * 5
+
+
+def test_alignment_weight_prefers_the_kernel_that_carries_the_labels() -> None:
+    rng = np.random.default_rng(0)
+    y = np.repeat([0, 1], 50)
+    informative = np.c_[2.0 * y - 1 + 0.3 * rng.standard_normal(100), rng.standard_normal((100, 3))]
+    noise = rng.standard_normal((100, 4))
+    k_inf, k_noise = informative @ informative.T / 4, noise @ noise.T / 4
+    assert ad.alignment_weight(k_inf, k_noise, y) > 0.8
+    assert ad.alignment_weight(k_noise, k_inf, y) < 0.2
+
+
+def test_scalers_and_kernels_use_the_training_rows_only(phac2: dict[str, ad.AdjectiveData]) -> None:
+    d = phac2["soft"]
+    rows = np.arange(0, len(d.labels), 2)
+    ss, sd, s, dy, ks, kd = ad._kernels(d, ad.TrainConfig(), rows)
+    ref = ad.Scaler.fit(d.static[rows], True)
+    np.testing.assert_allclose(ss.mean, ref.mean)
+    np.testing.assert_allclose(ks, s @ s[rows].T)
+    # each block's kernel has unit mean diagonal on the rows it was fitted on (unit trace per trial), although the
+    # raw blocks have 188 and 16 columns
+    assert np.mean(np.diag(ks[rows])) == pytest.approx(1.0)
+    assert np.mean(np.diag(kd[rows])) == pytest.approx(1.0)
+    z = ref(d.static)
+    assert np.mean(np.sum(z[rows] ** 2, axis=1)) > 100
