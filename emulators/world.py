@@ -17,8 +17,9 @@ import pybullet_data
 ASSETS = Path(__file__).parent / "assets"
 # The solver every world (every rig, the squeeze tool) runs unless told otherwise. 50 iterations: the squeeze trial's
 # results do not move from 50 to 200 (at 20-30 the open/full container's slow creep does). Pyramid friction (two
-# friction directions, each bounded by mu*N, instead of Coulomb's cone): the 10 s squeeze trial steps ~30 % faster
-# (benchmarks/bench_squeeze_rtf.py), the container states rank as with the cone and every physics test passes.
+# friction directions, each bounded by mu*N, instead of Coulomb's cone): the open/full squeeze, the slowest with the
+# cone, steps ~35 % faster in contact (benchmarks/bench_squeeze_rtf.py); closed containers step ~20 % slower, below
+# what open/full cost with the cone; the container states rank as with the cone and the physics tests pass.
 # The cost: static friction up to sqrt(2) larger on the diagonal of the two directions (sliding friction follows the
 # slip direction, which Bullet takes as the first). cone_friction=True is exact Coulomb.
 SOLVER_ITERATIONS = 50
