@@ -4,9 +4,13 @@ The pybullet contact points between a pad link and the objects it touches are gr
 becomes a pressure field on the pad's face (pad frame: +x the face normal into the grasp, u = +z along the finger,
 v = +y across it):
 
-* the *region* the contact points span (a line for a cylinder lying on the pad, a rectangle for a face-on block,
-  a point for a sphere) is a uniform rectangle in the principal axes of the points' spread (half-width = the
-  points' standard deviation, exact when pybullet reports the region's ends or corners, as it does);
+* the *region* is the smallest rectangle around every manifold point of the body, loaded or not (a line for a
+  cylinder lying on the pad, a rectangle for a face-on block, a point for a sphere): pybullet reports the region's
+  ends or corners, and points it adds inside do not change it;
+* the pressure over it is that of a rigid face pressed into an elastomer layer (Winkler: pressure = E/t ×
+  indentation), the group's total normal force setting how deep it sinks, the points' gaps how it tilts (an end
+  lifting off unloads smoothly). The rigid solver's split of the load among its points is indeterminate (it may put
+  all of it on one end of a line) and is not used;
 * that rectangle is blurred by a Gaussian whose variance adds the Hertz patch of the touching surface (the object
   tells us its patch half-width ``a`` for the force; variance a²/5 matches the second moment of a Hertz profile) and
   the spread of a point load through the pad's elastomer layer (σ ≈ thickness/2, Boussinesq through a thin layer);
