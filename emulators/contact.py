@@ -262,6 +262,26 @@ def _bounding_rect(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ax @ mid, ax, np.array([wa[k] / 2, wb[k] / 2])
 
 
+def _gap_slopes(x: list[tuple[float, float]], gaps: list[float], ext: list[int]) -> list[float]:
+    """Least-squares slopes of the gaps over the region's extended axes ``ext`` (a plane through the points), in
+    plain floats (np.linalg.lstsq costs ~45 µs on the few points a pad has)."""
+    slope = [0.0, 0.0]
+    n = len(gaps)
+    mg = sum(gaps) / n
+    m = [sum(p[k] for p in x) / n for k in range(2)]
+    sxx = [[sum((p[i] - m[i]) * (p[j] - m[j]) for p in x) for j in range(2)] for i in range(2)]
+    sxg = [sum((p[i] - m[i]) * (g - mg) for p, g in zip(x, gaps)) for i in range(2)]
+    if len(ext) == 1:
+        k = ext[0]
+        slope[k] = sxg[k] / sxx[k][k] if sxx[k][k] > 0 else 0.0
+    elif len(ext) == 2:
+        det = sxx[0][0] * sxx[1][1] - sxx[0][1] * sxx[1][0]
+        if abs(det) > 1e-30:
+            slope[0] = (sxg[0] * sxx[1][1] - sxg[1] * sxx[0][1]) / det
+            slope[1] = (sxg[1] * sxx[0][0] - sxg[0] * sxx[1][0]) / det
+    return slope
+
+
 def _winkler_1d(h: float, slope: float, load_m2: float) -> tuple[float, float, float, float]:
     """Pressure profile ∝ (D − slope·x)₊ on [−h, h] (a rigid face tilted by ``slope`` pressed into an elastomer
     layer, each point's pressure ∝ its indentation; ``load_m2`` = ∫ indentation dx, m²). Returns (α, β, lo, hi):
@@ -306,12 +326,10 @@ def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
         d = (geom.samples_m - centre) @ evecs  # sample offsets in the region's axes
         # the body's surface gap over the region, a plane through the manifold points' gaps (least squares)
         ext = [k for k in range(2) if half[k] >= 1e-6]
-        slope = np.zeros(2)
+        slope = [0.0, 0.0]
         if ext:
-            x = (uv - centre) @ evecs
-            A = np.column_stack([np.ones(len(cs))] + [x[:, k] for k in ext])
-            coef = np.linalg.lstsq(A, np.array([c.gap_m for c in cs]), rcond=None)[0]
-            slope[ext] = coef[1:]
+            x = ((uv - centre) @ evecs).tolist()
+            slope = _gap_slopes(x, [c.gap_m for c in cs], ext)
         width = 2 * half + 2 * max(a_m, t_el / 2)  # the region's size with the patch the elastomer spreads it to
         dens: Any = None  # the product of the two axes' factors (the first one as is: 1·x would cost a call)
         for k in range(2):
