@@ -245,6 +245,8 @@ def _bounding_rect(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Its sides lie along some pair of points' direction (a hull edge), so a few points need few candidates. Points
     pybullet adds inside the region (a third point on a line, a fifth on a face) do not change it."""
     n = len(uv)
+    if n == 2:
+        return _segment_rect(uv)
     i, j = _pairs(n)
     d = uv[j] - uv[i]
     L = np.hypot(d[:, 0], d[:, 1])
@@ -280,6 +282,22 @@ def _gap_slopes(x: list[tuple[float, float]], gaps: list[float], ext: list[int])
             slope[0] = (sxg[0] * sxx[1][1] - sxg[1] * sxx[0][1]) / det
             slope[1] = (sxg[1] * sxx[0][0] - sxg[0] * sxx[1][0]) / det
     return slope
+
+
+def _segment_rect(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_bounding_rect` of two points (a line contact, the common case) in plain floats: the same rectangle
+    to rounding (~1e-16 m), at a tenth of the numpy calls."""
+    (x0, y0), (x1, y1) = uv.tolist()
+    dx, dy = x1 - x0, y1 - y0
+    length = math.hypot(dx, dy)
+    if not length > 1e-9:
+        return uv.mean(0), _EYE2, np.zeros(2)
+    ex, ey = dx / length, dy / length
+    a0, a1 = x0 * ex + y0 * ey, x1 * ex + y1 * ey  # along the segment ...
+    b0, b1 = y0 * ex - x0 * ey, y1 * ex - x1 * ey  # ... and across it
+    ma, mb = (max(a0, a1) + min(a0, a1)) / 2, (max(b0, b1) + min(b0, b1)) / 2
+    centre = np.array((ex * ma - ey * mb, ey * ma + ex * mb))
+    return centre, np.array(((ex, -ey), (ey, ex))), np.array((abs(a1 - a0) / 2, abs(b1 - b0) / 2))
 
 
 def _winkler_1d(h: float, slope: float, load_m2: float) -> tuple[float, float, float, float]:
