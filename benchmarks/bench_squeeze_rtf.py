@@ -67,6 +67,28 @@ def trial(sensors: int, duration_s: float, sensor_hz: float, iterations: int = 5
             "cpu_real_time_factor": duration_s / cpu}
 
 
+def rig_trial(duration_s: float) -> dict[str, Any]:
+    """The same squeeze on the main job's rig: ``container-teensy`` in lockstep (as fast as possible), its one device
+    (the Teensy firmware emulator, which reads both pads' taxels every 1 ms control period) closing at 20 mm/s with a
+    20 N limit on the open/full water bottle, typed over its wire protocol."""
+    import tempfile
+    from pathlib import Path
+
+    from touchstack.emulators.rig import Rig
+
+    with tempfile.TemporaryDirectory() as tmp, Rig("container-teensy", seed=0, manual=True,
+                                                    device_dir=Path(tmp) / "dev") as rig:
+        rig.scene_command("place", object="water_bottle", state="full_open", instance=0, yaw_rad=0.0)
+        emu = rig.emulator("gripper")
+        for line in ("VLIM 20", "FLIM 20", "FORCE 20"):
+            emu.on_bytes((line + "\n").encode(), rig.time_s)
+        t0, c0 = time.perf_counter(), time.process_time()
+        rig.advance(duration_s)
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"rig": "container-teensy", "devices": 1, "real_time_factor": duration_s / wall,
+            "cpu_real_time_factor": duration_s / cpu, "wall_us_per_step": wall / (duration_s * 1000.0) * 1e6}
+
+
 def machine() -> dict[str, Any]:
     model = ""
     try:
@@ -88,6 +110,7 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+", default=list(dict.fromkeys([rig, f"{SOLVER_ITERATIONS}:cone"])),
                     help=f"ITER:cone|pyramid[:RESIDUAL] solver settings to compare (default {rig}, the rigs', and "
                          f"{SOLVER_ITERATIONS}:cone; RESIDUAL: stop iterating at that squared velocity error)")
+    ap.add_argument("--no-rig", action="store_true", help="skip the container-teensy rig trial")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     base = [bare_step_us() for _ in range(a.repeat)]
@@ -105,7 +128,9 @@ def main() -> None:
                 best["friction"], best["variant"] = "cone" if cone else "pyramid", variant
                 best["step_cost_vs_bare_step"] = best["wall_us_per_step"] / base_wall
                 rows.append(best)
-    out: dict[str, Any] = {"machine": machine(), "load_average_at_start": load0, "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
+    rig_row = None if a.no_rig else max((rig_trial(a.duration) for _ in range(a.repeat)),
+                                         key=lambda r: r["real_time_factor"])
+    out: dict[str, Any] = {"machine": machine(), "load_average_at_start": load0, "rig_trial": rig_row, "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
                                               "cpu_us_per_step": base_cpu},
            "trial": {"object": "water_bottle", "state": "full_open", "force_n": 20.0, "gripper": "pr2",
                      "duration_s": a.duration, "physics_hz": 1000.0},
@@ -130,8 +155,15 @@ def main() -> None:
         worst = min((r for r in rows if r["variant"] == variant and r["sensors"] > 0 and
                      r["sensor_hz"] == a.sensor_hz[0]), key=lambda r: r["real_time_factor"], default=None)
         if worst is not None:
+            cpu_worst = min(r["cpu_real_time_factor"] for r in rows if r["variant"] == variant and r["sensors"] > 0
+                            and r["sensor_hz"] == a.sensor_hz[0])
             print(f"{variant}: lowest RTF with 1-4 sensors at {a.sensor_hz[0]:g} Hz: {worst['real_time_factor']:.1f}x "
-                  f"({worst['sensors']} sensors) — {'meets' if worst['real_time_factor'] >= 10 else 'misses'} 10x")
+                  f"({worst['sensors']} sensors) — {'meets' if worst['real_time_factor'] >= 10 else 'misses'} 10x; "
+                  f"lowest CPU RTF {cpu_worst:.1f}x")
+    if rig_row is not None:
+        print(f"rig container-teensy (1 device, teensy-gripper firmware), the same squeeze in lockstep: "
+              f"RTF {rig_row['real_time_factor']:.1f}x, CPU RTF {rig_row['cpu_real_time_factor']:.1f}x, "
+              f"{rig_row['wall_us_per_step']:.0f} µs/step")
 
 
 if __name__ == "__main__":
