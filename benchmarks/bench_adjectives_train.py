@@ -1,8 +1,8 @@
 """Training all seed-001 adjective classifiers on the whole published PHAC-2 training set (phac2_train.npz).
 
-Done-when: the full training (24 adjectives x static/dynamic/combined/MKL, every hyperparameter by seed-rule object-wise
-CV: 9 C x 6 kernel mixes x 8 validation splits = 432 SVM fits per adjective, then the refits) takes under 10 minutes
-on this 2-core machine. Reported as wall time and as a ratio against a baseline measured in the same run: one plain
+Done-when: the full training (24 adjectives x static/dynamic/combined/MKL, every hyperparameter by object-wise CV:
+6 kernels (a in quarters + the alignment weight) x 9 C x 5 folds x 2 repeats = 540 SVM fits per adjective, scalers
+and kernels refitted per fold, then the refits) takes under 10 minutes on this 2-core machine. Reported as wall time and as a ratio against a baseline measured in the same run: one plain
 linear SVM fit (sklearn SVC, precomputed linear kernel, C = 1, balanced weights) on one adjective's whole training
 set, i.e. how many plain SVM fits the full training costs. The load average is printed because other jobs share the
 machine's cores and slow both numbers alike.
@@ -41,14 +41,23 @@ def baseline_fit_s(data: dict, repeats: int = 15) -> float:
     from touchstack.perception.adjectives import Scaler
 
     d = data["hard"]
-    x = np.c_[Scaler.fit(d.static, True)(d.static), Scaler.fit(d.dynamic, False)(d.dynamic)]
-    k = x @ x.T / x.shape[1]
+    s, dy = Scaler.fit(d.static, True)(d.static), Scaler.fit(d.dynamic, False)(d.dynamic)
+    k = s @ s.T / np.mean(np.sum(s * s, axis=1)) + dy @ dy.T / np.mean(np.sum(dy * dy, axis=1))
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         SVC(kernel="precomputed", C=1.0, class_weight="balanced").fit(k, d.labels)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
+
+
+def fits_per_adjective() -> int:
+    """CV fits of the default TrainConfig (the refits, four per adjective, are left out)."""
+    from touchstack.perception import adjectives as ad
+
+    cfg = ad.TrainConfig()
+    kernels = sorted({a for k in ad.KINDS for a in ad.a_values(k, cfg)})
+    return len(kernels) * len(cfg.c_grid) * max(2, cfg.n_splits) * max(1, cfg.n_repeats)
 
 
 def main() -> int:
@@ -80,6 +89,7 @@ def main() -> int:
         "train_wall_s": wall, "budget_s": BUDGET_S, "within_budget": wall < BUDGET_S,
         "baseline_single_svm_fit_s": base, "baseline_before_s": base_before, "baseline_after_s": base_after,
         "ratio_train_over_single_fit": wall / base, "main_process_cpu_s": cpu_main,
+        "svm_fits_per_adjective": fits_per_adjective(),
     }
     if args.json:
         print(json.dumps(res, indent=1))
@@ -87,7 +97,8 @@ def main() -> int:
         print(f"machine: {res['machine_start']}  (end: {res['machine_end']})")
         print(f"baseline: one plain SVM fit on 530 x 204 = {base * 1e3:.1f} ms "
               f"(median of 15, before {base_before * 1e3:.1f} / after {base_after * 1e3:.1f} ms)")
-        print(f"full training: {len(models)} adjectives x {len(ad.KINDS)} classifiers, jobs={args.jobs}: "
+        print(f"full training: {len(models)} adjectives x {len(ad.KINDS)} classifiers "
+              f"({res['svm_fits_per_adjective']} CV fits each), jobs={args.jobs}: "
               f"{wall:.1f} s wall = {wall / base:.0f} x the single fit; budget {BUDGET_S:.0f} s -> "
               f"{'PASS' if wall < BUDGET_S else 'FAIL'}")
     return 0 if wall < BUDGET_S else 1

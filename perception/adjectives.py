@@ -1,25 +1,34 @@
 """Haptic adjective classifiers of seed 001 (Chu et al., PHAC-2) §6: per-adjective linear SVMs and MKL.
 
-Four classifiers per adjective, all linear SVMs on standardised features:
+Four classifiers per adjective, all linear SVMs on standardised features (signed log for the static ones):
   static   (188 static features),  dynamic (16 HMM log-likelihoods),
   combined (the two vectors concatenated), mkl (K = a*Ks + (1-a)*Kd, a and C by grid search).
-With Ks = S S^T / p_s and Kd = D D^T / p_d (trace-normalised linear kernels), all four are one kernel family:
-static is a = 1, dynamic a = 0, combined a = p_s / (p_s + p_d) (concatenation gives S S^T + D D^T), and MKL searches a.
-So one cross-validated grid over (a, C, threshold) serves all four, each restricted to its own a values.
+Ks = S S^T / tau_s and Kd = D D^T / tau_d are linear kernels normalised to unit trace per trial (tau = mean squared
+row norm on the training rows). Without that, a concatenation of 188 standardised static columns with 16 dynamic ones
+is 92 % static kernel, and "combined" scored like static alone. All four are one kernel family: static is a = 1,
+dynamic a = 0, combined a = 1/2 (the concatenation of the two unit-trace blocks), and MKL searches a over a grid plus
+the centred-kernel-alignment weight (Cortes et al.) fitted on each training fold. So one cross-validated grid over
+(a, C, threshold) serves all four, each restricted to its own a values.
 
-Every hyperparameter (C, a and the decision threshold) is chosen by cross-validation inside the training data, with
-validation folds drawn by the seed's own object-wise rule (eq. 1: ceil(10 %) of positive and of negative objects, all
-trials of an object on one side; one-positive adjectives split that object's trials in half). The score is the mean
-validation F1, the metric the seed reports. Class imbalance: balanced class weights plus the CV-chosen threshold.
+Every hyperparameter (C, a, the decision threshold) is chosen by cross-validation inside the training data only:
+object-wise stratified k-fold (positive and negative objects dealt round-robin into k folds, all trials of an object in
+one fold, so each positive object is validated once per repeat; a class with a single object has its trials dealt,
+the seed's special case), repeated; scalers and kernel normalisation refitted on each training fold. The score is the
+F1 of each validation fold holding positives, averaged (the metric the seed reports). Class imbalance: balanced class
+weights plus the CV-chosen threshold.
 
 A fitted linear kernel SVM collapses to a weight vector over the standardised features, so models save as small
 arrays. Pure numpy/sklearn.
 
-Caveat for estimates made inside the published training file (``nested_evaluate``): its dynamic features are HMM
-log-likelihoods from HMMs that were (as far as the data show) trained on that file's own positive trials. For crinkly,
-whose only training positive is one object, the positives' log-likelihoods sit far above every negative's (first
-feature: mean -18 vs -87), as in-sample scores do. Objects carved out of the file are therefore not unseen by the
-HMMs, so nested dynamic/combined/MKL scores are optimistic; the static features carry no such leak.
+Caveats for estimates made inside the published training file (``nested_evaluate``):
+- Its dynamic features are in-sample: they are log-likelihoods under HMMs trained on that file's own positive trials
+  (the published pipeline scores the training objects with the chains trained on them). Objects carved out of the
+  file were seen by those HMMs, so nested dynamic/combined/MKL scores are optimistic; the static features carry no
+  such leak (nested static ~0.48 against the seed's held-out 0.47; nested dynamic ~0.74 against 0.52). The file holds
+  no raw time series, so HMM features cannot be recomputed inside the folds here.
+- Adjectives with one positive object in the file (crinkly, thin) can only be tested on held-out trials of that
+  object; adjectives with two (bumpy, metallic) keep one positive object for training, so their inner CV has to split
+  trials, which rewards recognising that object (the 188 static features do it easily) rather than the adjective.
 """
 
 from __future__ import annotations
@@ -190,7 +199,8 @@ class TrainConfig:
     log_static: bool = True
     log_dynamic: bool = False
     mkl_alignment: bool = True  # offer MKL the alignment-maximising weight as one more candidate
-    cv_pooled: bool = False  # score pooled out-of-fold decisions instead of the mean per-fold F1
+    cv_pooled: bool = False  # score pooled out-of-fold decisions instead of the mean per-fold F1 (kfold only)
+    validation: str = "kfold"  # or "seed_rule": n_splits random seed-rule splits per repeat
     smooth_c: int = 1  # half-width (grid steps) of the neighbourhood averaging of CV scores along C
     smooth_thresholds: int = 2  # ... and along the threshold
 
@@ -339,7 +349,13 @@ def cv_scores(data: AdjectiveData, cfg: TrainConfig, rows: Sequence[float], rng:
         oof = np.zeros((len(rows), len(cfg.c_grid), len(y)))
         per_fold = np.zeros_like(score)
         n_scored = 0
-        for tr, te in validation_folds(y, data.object_ids, cfg.n_splits, rng):
+        if cfg.validation == "seed_rule":  # n_splits independent seed-rule splits (eq. 1), like the outer test
+            folds = [tuple(np.flatnonzero(m) for m in seed_split(y, data.object_ids, rng)) for _ in range(cfg.n_splits)]
+        elif cfg.validation == "kfold":
+            folds = validation_folds(y, data.object_ids, cfg.n_splits, rng)
+        else:
+            raise ValueError(f"TrainConfig.validation {cfg.validation!r}: choose 'kfold' or 'seed_rule'")
+        for tr, te in folds:
             _, _, _, _, ks, kd = _kernels(data, cfg, tr)
             scored = bool(np.any(y[te] == 1))
             n_scored += scored
@@ -351,7 +367,7 @@ def cv_scores(data: AdjectiveData, cfg: TrainConfig, rows: Sequence[float], rng:
                     oof[i, j, te] = _fit_svc(k[tr], y[tr], c).decision_function(k[te])
                     if scored:
                         per_fold[i, j] += f1_at_thresholds(oof[i, j, te], y[te], thr)
-        if cfg.cv_pooled:
+        if cfg.cv_pooled and cfg.validation == "kfold":
             for i in range(len(rows)):
                 for j in range(len(cfg.c_grid)):
                     score[i, j] += f1_at_thresholds(oof[i, j], y, thr)
