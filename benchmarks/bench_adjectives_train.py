@@ -1,8 +1,8 @@
 """Training all seed-001 adjective classifiers on the whole published PHAC-2 training set (phac2_train.npz).
 
 Done-when: the full training (24 adjectives x static/dynamic/combined/MKL, every hyperparameter by object-wise CV:
-6 kernels (a in quarters + the alignment weight) x 9 C x 5 folds x 2 repeats = 540 SVM fits per adjective, scalers
-and kernels refitted per fold, then the refits) takes under 10 minutes on this 2-core machine. Reported as wall time and as a ratio against a baseline measured in the same run: one plain
+6 kernels (a in quarters + the alignment weight) x 9 C x 16 seed-rule validation splits = 864 SVM fits per adjective,
+scalers and kernels refitted per split, then the refits) takes under 10 minutes on this 2-core machine. Reported as wall time and as a ratio against a baseline measured in the same run: one plain
 linear SVM fit (sklearn SVC, precomputed linear kernel, C = 1, balanced weights) on one adjective's whole training
 set, i.e. how many plain SVM fits the full training costs. The load average is printed because other jobs share the
 machine's cores and slow both numbers alike.
@@ -57,7 +57,8 @@ def fits_per_adjective() -> int:
 
     cfg = ad.TrainConfig()
     kernels = sorted({a for k in ad.KINDS for a in ad.a_values(k, cfg)})
-    return len(kernels) * len(cfg.c_grid) * max(2, cfg.n_splits) * max(1, cfg.n_repeats)
+    splits = cfg.n_splits if cfg.validation == "seed_rule" else max(2, cfg.n_splits)
+    return len(kernels) * len(cfg.c_grid) * splits * max(1, cfg.n_repeats)
 
 
 def main() -> int:

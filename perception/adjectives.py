@@ -10,11 +10,12 @@ dynamic a = 0, combined a = 1/2 (the concatenation of the two unit-trace blocks)
 the centred-kernel-alignment weight (Cortes et al.) fitted on each training fold. So one cross-validated grid over
 (a, C, threshold) serves all four, each restricted to its own a values.
 
-Every hyperparameter (C, a, the decision threshold) is chosen by cross-validation inside the training data only:
-object-wise stratified k-fold (positive and negative objects dealt round-robin into k folds, all trials of an object in
-one fold, so each positive object is validated once per repeat; a class with a single object has its trials dealt,
-the seed's special case), repeated; scalers and kernel normalisation refitted on each training fold. The score is the
-F1 of each validation fold holding positives, averaged (the metric the seed reports). Class imbalance: balanced class
+Every hyperparameter (C, a, the decision threshold) is chosen by cross-validation inside the training data only,
+object-wise: by default 16 validation splits drawn by the seed's own rule (eq. 1: ceil(10 %) of the positive and of
+the negative objects held out, all trials of an object on one side; one-positive adjectives split that object's
+trials), the rule of the held-out test itself; optionally object-wise stratified k-fold. Scalers and the kernel
+normalisation are refitted on each training fold. The score is the F1 of each validation set holding positives,
+averaged (the metric the seed reports), smoothed over neighbouring C and thresholds. Class imbalance: balanced class
 weights plus the CV-chosen threshold.
 
 A fitted linear kernel SVM collapses to a weight vector over the standardised features, so models save as small
@@ -187,20 +188,22 @@ class TrainConfig:
 
     C over 1e-3..10 in half decades; the MKL mixing weight a over 0..1 in quarters, plus the centred-kernel-alignment
     weight fitted on each training fold (``mkl_alignment``); decision thresholds -1.5..2 in SVM margin units (free: no
-    extra fits). Validation: ``n_repeats`` x ``n_splits``-fold object-wise CV (every positive object is held out once
-    per repeat; at least 2 folds). 6 kernels x 9 C x 5 folds x 2 repeats = 540 SVM fits per adjective."""
+    extra fits). Validation (``validation``): "seed_rule" (default) draws ``n_splits`` validation splits per repeat by
+    the seed's eq. 1, the rule the held-out test follows, so the CV scores the same kind of held-out set (one to three
+    unseen positive objects) it is selecting for; "kfold" deals the objects into ``n_splits`` folds (every positive
+    object validated once per repeat). Default: 6 kernels x 9 C x 16 splits = 864 SVM fits per adjective."""
 
     c_grid: tuple[float, ...] = tuple(float(c) for c in np.logspace(-3, 1, 9))
     a_grid: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     thresholds: tuple[float, ...] = tuple(float(t) for t in np.round(np.linspace(-1.5, 2.0, 36), 3))
-    n_splits: int = 5  # object-wise validation folds per repeat
-    n_repeats: int = 2  # repeats of the fold assignment (averaged: less selection noise)
+    n_splits: int = 16  # validation splits (seed_rule) or folds (kfold) per repeat
+    n_repeats: int = 1  # repeats of the split drawing, averaged
     seed: int = 0
     log_static: bool = True
     log_dynamic: bool = False
     mkl_alignment: bool = True  # offer MKL the alignment-maximising weight as one more candidate
     cv_pooled: bool = False  # score pooled out-of-fold decisions instead of the mean per-fold F1 (kfold only)
-    validation: str = "kfold"  # or "seed_rule": n_splits random seed-rule splits per repeat
+    validation: str = "seed_rule"  # or "kfold": object-wise stratified k-fold
     smooth_c: int = 1  # half-width (grid steps) of the neighbourhood averaging of CV scores along C
     smooth_thresholds: int = 2  # ... and along the threshold
 
@@ -338,10 +341,11 @@ def _kernels(data: AdjectiveData, cfg: TrainConfig, fit_rows: NDArray[np.int64],
 
 
 def cv_scores(data: AdjectiveData, cfg: TrainConfig, rows: Sequence[float], rng: np.random.Generator) -> Array:
-    """Validation F1 for every (a in rows, C, threshold): per repeat, object-wise k-fold (``validation_folds``);
-    scalers, unit-trace kernels and the alignment weight refitted on each training fold; F1 on each validation fold
-    that holds positives, averaged over those folds (as the seed scores a held-out set), or with ``cfg.cv_pooled`` the
-    F1 of the out-of-fold decisions pooled over all folds; averaged over repeats."""
+    """Validation F1 for every (a in rows, C, threshold): per repeat, object-wise validation splits (seed rule or
+    ``validation_folds``); scalers, unit-trace kernels and the alignment weight refitted on each training side; F1 on
+    each validation set that holds positives, averaged over those sets (as the seed scores a held-out set), or with
+    ``cfg.cv_pooled`` (k-fold only) the F1 of the out-of-fold decisions pooled over all folds; averaged over
+    repeats."""
     y = data.labels
     thr = np.asarray(cfg.thresholds, float)
     score = np.zeros((len(rows), len(cfg.c_grid), len(thr)))

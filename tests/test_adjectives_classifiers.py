@@ -182,3 +182,14 @@ def test_scalers_and_kernels_use_the_training_rows_only(phac2: dict[str, ad.Adje
     assert np.mean(np.diag(kd[rows])) == pytest.approx(1.0)
     z = ref(d.static)
     assert np.mean(np.sum(z[rows] ** 2, axis=1)) > 100
+
+
+def test_both_validation_schemes_train_and_a_bad_name_is_refused(phac2: dict[str, ad.AdjectiveData]) -> None:
+    d = phac2["soft"]
+    for scheme in ("seed_rule", "kfold"):
+        m = ad.train_adjective("soft", d, ad.TrainConfig(c_grid=(0.1, 1.0), a_grid=(0.0, 0.5, 1.0), n_splits=3,
+                                                         validation=scheme))
+        assert 0.0 < m.models["mkl"].cv_f1 <= 1.0, scheme
+        assert m.models["mkl"].cv_f1 >= m.models["dynamic"].cv_f1 - 1e-12, scheme
+    with pytest.raises(ValueError, match="kfold"):
+        ad.train_adjective("soft", d, ad.TrainConfig(c_grid=(0.1,), n_splits=2, validation="loo"))
