@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 from typing import Any
 
 #: subcommand modules, in the order ``touchstack --help`` lists them
@@ -50,6 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    # SIGTERM unwinds like Ctrl-C, so an app's finally blocks run: an emulated lab's rig and node processes (their
+    # own sessions) would otherwise outlive a terminated `touchstack run`. Commands that serve (emulate, serve)
+    # install their own handlers on top.
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt) if threading.current_thread() is \
+        threading.main_thread() else None
     try:
         return int(args.func(args) or 0)
     except TouchstackError as e:
@@ -60,6 +67,13 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away (`touchstack devices | head`): not an error of ours
         sys.stderr.close()
         return 0
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

@@ -136,7 +136,11 @@ class EmulatedLab:
             self._tmp.cleanup()
 
     def __enter__(self) -> "EmulatedLab":
-        return self.start()
+        try:
+            return self.start()
+        except BaseException:  # Ctrl-C / SIGTERM while starting: __exit__ will not run, so stop what started
+            self.stop()
+            raise
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
