@@ -353,8 +353,10 @@ def cv_scores(data: AdjectiveData, cfg: TrainConfig, rows: Sequence[float], rng:
         oof = np.zeros((len(rows), len(cfg.c_grid), len(y)))
         per_fold = np.zeros_like(score)
         n_scored = 0
+        folds: list[tuple[NDArray[np.int64], NDArray[np.int64]]]
         if cfg.validation == "seed_rule":  # n_splits independent seed-rule splits (eq. 1), like the outer test
-            folds = [tuple(np.flatnonzero(m) for m in seed_split(y, data.object_ids, rng)) for _ in range(cfg.n_splits)]
+            masks = [seed_split(y, data.object_ids, rng) for _ in range(cfg.n_splits)]
+            folds = [(np.flatnonzero(tr), np.flatnonzero(te)) for tr, te in masks]
         elif cfg.validation == "kfold":
             folds = validation_folds(y, data.object_ids, cfg.n_splits, rng)
         else:
