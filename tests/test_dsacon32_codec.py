@@ -243,6 +243,16 @@ def test_decoder_truncated_frame_costs_only_that_frame() -> None:
     assert [c.decode_full_frame(p.payload, 40).timestamp_ms for p in _packets(out)] == [0, 2, 3]
 
 
+def test_decoder_a_corrupted_id_and_size_do_not_hold_frames_back() -> None:
+    """Found by the property test below: id byte → 0x15 (no such response) and size high byte → 4 made the decoder
+    wait for ~1 KiB before it could see the CRC fail, so the frames behind it stayed pending."""
+    frames = _frames(10)
+    stream = bytearray(b"".join(frames))
+    stream[3], stream[5] = 0x15, 4
+    out = c.PacketDecoder(size_limits=c.response_size_limits(40)).feed(bytes(stream))
+    assert [c.decode_full_frame(p.payload, 40).timestamp_ms for p in _packets(out)] == list(range(1, 10))
+
+
 def test_decoder_unknown_id_and_implausible_size() -> None:
     frames = _frames(3)
     unknown = c.encode_packet(0x42, b"hello")

@@ -156,13 +156,16 @@ class PacketDecoder:
 
     Resynchronisation: after a bad CRC or an implausible size the decoder drops one byte and searches for the next
     preamble, so a corrupted or truncated packet costs only itself. ``max_payload`` bounds the size field so a
-    corrupted size cannot make the decoder wait for 64 KiB; ``size_limits`` narrows it per id.
+    corrupted size cannot make the decoder wait for 64 KiB; ``size_limits`` narrows it per id, and an id it does
+    not list (a corrupted id byte, most likely) gets the largest size it allows: otherwise one flipped id and size byte
+    would hold every following frame back until ``max_payload`` bytes had arrived.
     """
 
     def __init__(self, *, max_payload: int = 5 + 2 * 4096, size_limits: dict[int, tuple[int, int]] | None = None,
                  known_ids: frozenset[int] = KNOWN_IDS) -> None:
         self.max_payload = max_payload
         self.size_limits = dict(size_limits or {})
+        self._unlisted_max = max((hi for _, hi in self.size_limits.values()), default=max_payload)
         self.known_ids = known_ids
         self._buf = bytearray()
 
@@ -194,7 +197,7 @@ class PacketDecoder:
                 break
             pid = buf[3]
             size = buf[4] | (buf[5] << 8)
-            lo, hi = self.size_limits.get(pid, (0, self.max_payload))
+            lo, hi = self.size_limits.get(pid, (0, self._unlisted_max))
             if not lo <= size <= hi:
                 out.append(Rejected("size", pid, 1, f"size {size} outside {lo}..{hi} for id 0x{pid:02X}"))
                 del buf[:1]
