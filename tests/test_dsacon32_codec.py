@@ -272,8 +272,12 @@ def test_decoder_never_crashes_and_recovers(flips: list[tuple[int, int]], junk: 
     stream = bytearray(junk + b"".join(frames))
     for pos, val in flips:
         stream[pos % len(stream)] = val
-    tail = _frames(2)
-    out = c.PacketDecoder(size_limits=c.response_size_limits(40)).feed(bytes(stream) + tail[0] + tail[1])
+    # a corrupted size field holds the decoder until that many bytes have come (then its CRC fails and it resyncs):
+    # the good frames that follow must cover the largest size it accepts
+    limits = c.response_size_limits(40)
+    longest = c.HEADER_SIZE + max(hi for _, hi in limits.values()) + 2
+    tail = _frames(2 + -(-longest // min(len(f) for f in _frames(2))))
+    out = c.PacketDecoder(size_limits=limits).feed(bytes(stream) + b"".join(tail))
     good = []
     for p in _packets(out):
         if p.pid == 0:
@@ -282,5 +286,5 @@ def test_decoder_never_crashes_and_recovers(flips: list[tuple[int, int]], junk: 
             except c.FrameFormatError:
                 pass
     # at most the flipped frames are lost (each flip can hit one frame), and the trailing good frames always come
-    assert len(good) >= 10 - len(flips) - (1 if junk else 0) - 1
-    assert [f.timestamp_ms for f in good[-2:]] == [0, 1]
+    assert len(good) >= 8 + len(tail) - len(flips) - (1 if junk else 0) - 1
+    assert [f.timestamp_ms for f in good[-2:]] == [len(tail) - 2, len(tail) - 1]
