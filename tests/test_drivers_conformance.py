@@ -103,7 +103,9 @@ def test_lifecycle_and_frames_against_the_emulator(type_name: str, tmp_path: Pat
     via, via_opts = VIA.get(type_name, (type_name, {}))
     assert via in SERVED, f"no built-in rig serves {via!r}: add its emulator to a rig in emulators/rigs/"
     rig_name, dev_name = SERVED[via]
-    with Rig(rig_name, seed=0, speed=None, device_dir=tmp_path / "dev") as rig:
+    # a bounded speed: as fast as possible, the rig's physics thread in this process can starve the driver's reader
+    # thread past its wall-clock reply deadline (CI: the Teensy's FLIM went unanswered 3 x 1 s)
+    with Rig(rig_name, seed=0, speed=2.0, device_dir=tmp_path / "dev") as rig:
         entry = dict(rig.ports_json()[dev_name], type=type_name, **via_opts, **OPTIONS.get(type_name, {}))
         if type_name != via:
             entry = {k: v for k, v in entry.items() if k in ("type", "port") or k in via_opts

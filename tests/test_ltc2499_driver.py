@@ -79,10 +79,10 @@ def test_weights_read_back_in_pa_with_the_seeds_trend(rig: Rig) -> None:
 def test_scan_rate_follows_the_conversion_time(rig: Rig) -> None:
     with Ltc2499Hsc(rig.port("adc"), Ltc2499Options(channels=(0, 1, 2, 3), speed=2)) as adc:
         adc.read_frame()
-        nacks0 = adc.nacks
         f1, f2 = adc.read_frame(), adc.read_frame()
         per_channel = np.diff(np.concatenate([f1.channel_time_s, f2.channel_time_s]))
-        assert adc.nacks > nacks0  # the driver met the chip converting and retried
+        # (whether the driver meets the chip still converting depends on how late the host is: CI saw none in two
+        # frames under load; the NACK-and-retry path is asserted in test_emulator_pipeline_and_nack)
         info = adc.info()
         # host-timed, so only the counts are asserted tightly: every result took at least one conversion
         assert float(np.min(per_channel)) > 0.9 * 0.0722

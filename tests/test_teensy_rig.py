@@ -181,7 +181,8 @@ def test_driver_runs_the_tactile_test_from_another_process(tmp_path: Path, link:
 
 
 def test_corrupted_lines_from_the_rig_are_rejected_and_counted(tmp_path: Path) -> None:
-    with Rig("teensy-gripper", seed=3, speed=None, sets=rig_sets("tomato", "ripe", "serial"),
+    # 5x, not as fast as possible: the in-process physics thread can starve the driver's reader past 0.5 s
+    with Rig("teensy-gripper", seed=3, speed=5.0, sets=rig_sets("tomato", "ripe", "serial"),
              device_dir=tmp_path) as rig:
         drv = open_device(rig.ports_json()["gripper"] | {"stream_rate_hz": 0.0, "timeout_s": 0.5, "retries": 5},
                           name="gripper")
