@@ -2,7 +2,7 @@
 # One script, two commands (README):  ./run.sh main   — set up everything and run the main job on the emulated rig
 #                                      ./run.sh test   — set up everything and run the test suite
 # Set-up is idempotent and asks no questions: Debian/Ubuntu system libraries (libusb-1.0-0 for pyrealsense2,
-# python3-venv), a virtualenv in .venv, and the package with its test extra.
+# python3-venv; openssl for the tests), a virtualenv in .venv, and the package with its test extra.
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -15,6 +15,7 @@ command -v "$PY" >/dev/null || PY=python3
 apt_need=()
 dpkg -s libusb-1.0-0 >/dev/null 2>&1 || apt_need+=(libusb-1.0-0)
 "$PY" -c 'import ensurepip, venv' >/dev/null 2>&1 || apt_need+=(python3-venv)
+if [ "$job" = test ] && ! command -v openssl >/dev/null; then apt_need+=(openssl); fi  # test_bus_tls.py's certificates
 if [ ${#apt_need[@]} -gt 0 ] && command -v apt-get >/dev/null; then
   sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo -n"
   echo "run.sh: installing system packages: ${apt_need[*]}"

@@ -8,13 +8,11 @@ import subprocess
 import time
 from pathlib import Path
 
-import pytest
-
 from bus_peer import free_endpoint
 from touchstack.apps import bus
 
-pytestmark = pytest.mark.skipif(shutil.which("openssl") is None,
-                                reason="needs the openssl command to make test certificates")
+if shutil.which("openssl") is None:  # run.sh installs it; a missing tool must fail here, not skip the TLS test
+    raise RuntimeError("tests/test_bus_tls.py needs the openssl command (apt-get install openssl)")
 
 
 def make_ca(d: Path, name: str) -> tuple[Path, Path]:
