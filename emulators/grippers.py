@@ -280,8 +280,11 @@ class GripperModel:
                                physicsClientId=cl)
         # gear: qd_a + ratio·qd_b = 0, so ratio = -r_a/r_b keeps the actuator's ratios; the linkage is far stronger
         # than the motors (10x the joints' hardware limit)
+        # A gear constraint ties the joints' rates only: solver error would let them drift apart until one sits on
+        # its stop, the item off-centre. A rack or linkage holds their positions, so correct the drift at position
+        # level too (relative target 0: the joints start level).
         p.changeConstraint(c, gearRatio=-float(r[0] / r[1]), maxForce=10.0 * max(a.max_force, b.max_force, 1.0),
-                           physicsClientId=cl)
+                           erp=0.05, relativePositionTarget=0.0, physicsClientId=cl)
 
     @property
     def jaw(self) -> Actuator:

@@ -805,15 +805,6 @@ class ScenePlant:
                 m0 = pb.getDynamicsInfo(j.body, j.index, physicsClientId=ctx.world.client)[0]
                 pb.changeDynamics(j.body, j.index, mass=m0 + reflected_mass_kg / len(self.jaw.joints),
                                  physicsClientId=ctx.world.client)
-        # The scene's linkage (grippers._couple) is a gear constraint on the fingers' rates only: solver error lets the
-        # fingers drift apart until one sits on its stop, the object off-centre. The Teensy's rack and pinion holds
-        # their positions: correct the drift at position level too (the fingers start level: open_fully zeroes both).
-        cl = ctx.world.client
-        for i in range(pb.getNumConstraints(physicsClientId=cl)):
-            cid = pb.getConstraintUniqueId(i, physicsClientId=cl)
-            info = pb.getConstraintInfo(cid, physicsClientId=cl)
-            if info[0] == gripper.body and info[2] == gripper.body and info[4] == pb.JOINT_GEAR:
-                pb.changeConstraint(cid, erp=0.05, relativePositionTarget=0.0, physicsClientId=cl)
         pads = gripper.pads
         if "left" not in pads or "right" not in pads or any(pads[k].geometry.n_taxels != c.TAXELS_PER_FINGER
                                                             for k in ("left", "right")):
