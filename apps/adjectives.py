@@ -312,8 +312,6 @@ def write_report(res: dict[str, Any], trials: list[Trial], objects: dict[str, li
     (out / "report.md").write_text("\n".join(L))
 
 
-
-
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 

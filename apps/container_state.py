@@ -268,8 +268,6 @@ def evaluate(train: dict[str, list[Trial]], test: dict[str, list[Trial]] | None,
     }
 
 
-
-
 def _print_summary(r: dict[str, Any], out_dir: Path) -> None:
     s = SEED_RESULTS
     print(f"\n{r['trials']} trials ({r['failed_trials']} failed), {r['sim_s']:.0f} s simulated in {r['wall_s']:.0f} s "

@@ -59,15 +59,13 @@ def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *
             gripper: str = "pr2", duration_s: float = 10.0, close_speed_m_s: float = 0.02,
             physics_hz: float = 1000.0, contact_threshold_n: float = 0.5, rest_speed_m_s: float = 0.001,
             rest_hold_s: float = 0.1, sensors: int = 0, sensor_every: int = 1,
-            solver_iterations: int | None = None, cone_friction: bool | None = None,
+            solver_iterations: int = SOLVER_ITERATIONS, cone_friction: bool = CONE_FRICTION,
             solver_residual_threshold: float | None = None) -> SqueezeResult:
     """Run one squeeze trial on a fresh world. ``sensors`` attaches that many taxel readers (a pad's per-taxel
     force computed every ``sensor_every`` steps, as a device emulator sampling at that rate would) — for the
     benchmark."""
     state = state or object_states(object_name)[0]
-    world = World(physics_hz=physics_hz, seed=seed,
-                  solver_iterations=SOLVER_ITERATIONS if solver_iterations is None else solver_iterations,
-                  cone_friction=CONE_FRICTION if cone_friction is None else cone_friction,
+    world = World(physics_hz=physics_hz, seed=seed, solver_iterations=solver_iterations, cone_friction=cone_friction,
                   solver_residual_threshold=solver_residual_threshold)
     try:
         scene = build_scene(world, {"gripper": gripper, "objects": [{"name": object_name, "state": state,
