@@ -80,6 +80,8 @@ def run_trial(client: GripperClient, cfg: TrialConfig, open_m: float, *, keep_gr
             s = client.wait_update()
             arrived = time.perf_counter()
             t0 = s.t_s if t0 is None else t0
+            if switched_state_t is not None and switch_latency is None and s.t_s > switched_state_t:
+                switch_latency = s.t_s - switched_state_t
             if isinstance(ctl, SwitchingGrasp):
                 cmd, ctl = ctl.step(s)
             else:
@@ -90,8 +92,6 @@ def run_trial(client: GripperClient, cfg: TrialConfig, open_m: float, *, keep_gr
                 client.send(cmd)
                 cmd_lat.append(time.perf_counter() - arrived)
                 last = cmd
-            elif switched_state_t is not None and switch_latency is None and s.t_s > switched_state_t:
-                switch_latency = s.t_s - switched_state_t
             in_contact = s.contact_force_n > cfg.contact_threshold_n
             if in_contact and abs(s.velocity_m_s) < cfg.rest_velocity_m_s:
                 rest_since = s.t_s if rest_since is None else rest_since

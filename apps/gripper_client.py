@@ -77,6 +77,7 @@ class GripperClient:
         self.recording: Recording | None = None
         self.gaps = bus.GapCounter()
         self.command_rtt_s: list[float] = []
+        self.effort_limit_n: float | None = None  # the last effort limit the device acknowledged
         self._pressures: dict[int, float] = {}
         self._subs = [session.declare_subscriber(bus.stream_key(rig, device, "joint_states"), self._on_state)]
         fdev = force.device or device
@@ -147,8 +148,8 @@ class GripperClient:
         with self._lock:
             if self.state is None:
                 return None
-            t, pos, vel, _ = self.state
-            return GripperSample(t, pos, vel, self.forces)
+            t, pos, vel, effort = self.state
+            return GripperSample(t, pos, vel, self.forces, effort)
 
     def wait_update(self, timeout_s: float = 5.0) -> GripperSample:
         """Block until the next state or force message (wall timeout: the node may be gone)."""
@@ -191,11 +192,14 @@ class GripperClient:
         t0 = time.perf_counter()
         reply = bus.call_command(self.session, key, payload, tp, timeout_s=self.command_timeout_s)
         self.command_rtt_s.append(time.perf_counter() - t0)
+        if name == "effort_limit":
+            self.effort_limit_n = value
         return reply
 
     def send(self, cmd: GripperCommand) -> None:
         """Execute a controller's command: the effort limit first, then the motion."""
-        self.call("effort_limit", cmd.effort_limit_n)
+        if cmd.effort_limit_n != self.effort_limit_n:  # a force ramp changes only the motion's value
+            self.call("effort_limit", cmd.effort_limit_n)
         if cmd.mode == "velocity":
             self.call("velocity", cmd.value)
         elif cmd.mode == "effort":

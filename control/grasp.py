@@ -17,12 +17,14 @@ CommandMode = Literal["velocity", "effort", "position"]
 
 @dataclass(frozen=True)
 class GripperSample:
-    """What the controllers see: device time, finger opening and its rate, and the per-finger contact forces."""
+    """What the controllers see: device time, finger opening and its rate, the per-finger contact forces, and the
+    grip force the motor itself reports applying (its current or load estimate; 0 when the gripper has none)."""
 
     t_s: float
     position_m: float
     velocity_m_s: float
     finger_forces_n: tuple[float, ...]
+    effort_n: float = 0.0
 
     @property
     def contact_force_n(self) -> float:
@@ -64,21 +66,30 @@ class SwitchingGrasp:
 
     Approaches at ``velocity_m_s`` with the motor's effort limited to the probing force, so that the impact never
     pushes harder than the probe; once both fingers sense more than ``contact_threshold_n`` it switches, and stays
-    switched, to holding ``force_n``. ``switched_at_s`` is the device time of the switch (None before it).
+    switched, to force control. The switch is seamless, as the seed's is: the commanded grip force starts at what the
+    motor applied at the switch (``GripperSample.effort_n``) and rises to ``force_n`` over ``force_rise_s`` of device
+    time. A step to the full probe instead would hit the compliant drive train like a small impact (the rotor
+    accelerates into it and the train's spring and loss push the fingers past the probe). ``switched_at_s`` is the
+    device time of the switch (None before it).
     """
 
     velocity_m_s: float = 0.01
     force_n: float = 20.0
     contact_threshold_n: float = 0.3
+    #: "close gently" (§II-E): long against the drive train's period (tens of ms), short against a squeeze (~1 s)
+    force_rise_s: float = 0.2
     switched_at_s: float | None = None
+    effort_at_switch_n: float = 0.0
 
     def step(self, s: GripperSample) -> tuple[GripperCommand, "SwitchingGrasp"]:
         ctl = self
         if ctl.switched_at_s is None and s.contact_force_n > self.contact_threshold_n:
-            ctl = replace(self, switched_at_s=s.t_s)
+            ctl = replace(self, switched_at_s=s.t_s, effort_at_switch_n=min(max(s.effort_n, 0.0), self.force_n))
         if ctl.switched_at_s is None:
             return GripperCommand("velocity", -abs(self.velocity_m_s), self.force_n), ctl
-        return GripperCommand("effort", self.force_n, self.force_n), ctl
+        rise = 1.0 if self.force_rise_s <= 0.0 else min(1.0, (s.t_s - ctl.switched_at_s) / self.force_rise_s)
+        e0 = ctl.effort_at_switch_n
+        return GripperCommand("effort", e0 + (self.force_n - e0) * rise, self.force_n), ctl
 
 
 @dataclass(frozen=True)

@@ -47,10 +47,25 @@ def test_switching_grasp_switches_once_on_contact() -> None:
     assert cmd.mode == "velocity" and cmd.value < 0 and cmd.effort_limit_n == 23.0
     cmd, ctl = ctl.step(GripperSample(0.5, 0.06, -0.01, (0.5, 0.1)))
     assert cmd.mode == "velocity"  # one finger alone is not contact
-    cmd, ctl = ctl.step(GripperSample(0.6, 0.06, -0.01, (0.5, 0.4)))
-    assert cmd.mode == "effort" and cmd.value == 23.0 and ctl.switched_at_s == 0.6
-    cmd, ctl = ctl.step(GripperSample(0.7, 0.06, 0.0, (0.0, 0.0)))
-    assert cmd.mode == "effort"  # latched
+    cmd, ctl = ctl.step(GripperSample(0.6, 0.06, -0.01, (0.5, 0.4), effort_n=3.0))
+    # seamless: the force command starts at what the motor applied at the switch ...
+    assert cmd.mode == "effort" and cmd.value == pytest.approx(3.0) and ctl.switched_at_s == 0.6
+    assert cmd.effort_limit_n == 23.0
+    # ... and rises to the probe over force_rise_s of device time, whatever the sensed force does meanwhile
+    cmd, ctl = ctl.step(GripperSample(0.6 + ctl.force_rise_s / 2, 0.06, 0.0, (0.0, 0.0), effort_n=9.0))
+    assert cmd.mode == "effort" and cmd.value == pytest.approx(13.0)  # latched, halfway from 3 to 23
+    cmd, ctl = ctl.step(GripperSample(0.6 + 2 * ctl.force_rise_s, 0.06, 0.0, (20.0, 20.0), effort_n=23.0))
+    assert cmd.value == 23.0
+
+
+def test_switching_grasp_without_a_rise_steps_to_the_probe() -> None:
+    ctl = SwitchingGrasp(velocity_m_s=0.01, force_n=20.0, force_rise_s=0.0)
+    cmd, ctl = ctl.step(GripperSample(1.0, 0.06, -0.01, (0.5, 0.5), effort_n=2.0))
+    assert cmd.mode == "effort" and cmd.value == 20.0
+    # an effort reading above the probe (a spike at impact) does not start the rise above it
+    ctl = SwitchingGrasp(force_n=20.0)
+    cmd, ctl = ctl.step(GripperSample(1.0, 0.06, -0.01, (0.5, 0.5), effort_n=35.0))
+    assert cmd.value == 20.0
 
 
 def test_wrist_roll_frequency() -> None:
