@@ -36,7 +36,10 @@ def _plot_impact(impact: dict[str, list["Trial"]], path: Path) -> None:
         axes[0, col].set_ylabel("finger distance (mm)")
         axes[0, col].set_title(title)
         axes[1, col].plot(ts, f, color="tab:red")
-        axes[1, col].axhline(t.force_n, ls="--", color="k", lw=0.8, label=f"probing force {t.force_n:g} N")
+        # the probe as the pads read it at rest (the ratio's denominator): the taxels' calibration is not the motor's
+        axes[1, col].axhline(t.outcome.steady_force_n, ls="--", color="k", lw=0.8,
+                             label=f"probe {t.force_n:g} N, as sensed at rest")
+        axes[1, col].axhline(1.1 * t.outcome.steady_force_n, ls=":", color="gray", lw=0.8, label="probe + 10 %")
         axes[1, col].set_ylabel("fingertip force (N)")
         axes[1, col].set_xlabel("device time (s)")
         axes[1, col].legend(loc="lower right")
@@ -74,12 +77,39 @@ def _plot_states(trials: list["Trial"], path: Path) -> None:
     plt.close(fig)
 
 
+def _plot_confusions(ev: dict[str, Any], path: Path) -> None:
+    """The class and the Odwalla-state confusion matrices as images (rows: true, columns: predicted)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    panels = (("container class at 20 N (Table II)", ev["class"]),
+              ("Odwalla state at 23 N (Table IV)", ev["state_by_force"]["23"]))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    for ax, (title, e) in zip(axes, panels):
+        m = np.asarray(e["confusion"], dtype=float)
+        ax.imshow(m, cmap="Blues")
+        for (i, j), v in np.ndenumerate(m):
+            ax.text(j, i, f"{v:g}", ha="center", va="center", color="white" if v > m.max() / 2 else "black")
+        ax.set_xticks(range(len(e["labels"])), e["labels"], rotation=30, ha="right")
+        ax.set_yticks(range(len(e["labels"])), e["labels"])
+        ax.set_xlabel("predicted")
+        ax.set_ylabel("true")
+        ax.set_title(f"{title}: {e['recognition_rate']:.1%}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def write_report(r: dict[str, Any], impact: dict[str, list["Trial"]], train: dict[str, list["Trial"]],
                  out: Path) -> Path:
     _plot_impact(impact, out / "impact.png")
     _plot_states(train["class"], out / "states.png")
     s = r["seed_paper"]
     ev = r["holdout"] or r["cv"]
+    _plot_confusions(ev, out / "confusion.png")
     where = "held-out instances" if r["holdout"] else "10-fold stratified cross-validation"
     ip = r["impact_peak_force_ratio"]
     lines = [
@@ -101,7 +131,7 @@ def write_report(r: dict[str, Any], impact: dict[str, list["Trial"]], train: dic
         f"controller **{ip['force']:.2f}**.", "", "![impact](impact.png)", "",
         "## Container class (Table II)", "", _confusion_md(ev["class"]), "",
         "## Odwalla internal state at 23 N (Table IV)", "", _confusion_md(ev["state_by_force"]["23"]), "",
-        "![states](states.png)", "",
+        "![confusion matrices](confusion.png)", "", "![states](states.png)", "",
         "## The bus loop", "",
         f"Command round trip (app → node → driver → acknowledged): median "
         f"{_fmt(r['bus_loop']['command_rtt_ms_median'])} ms, 95th percentile "

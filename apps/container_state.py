@@ -38,12 +38,14 @@ STATES = {"juice_bottle_a": ("full_closed", "full_open", "empty_closed", "empty_
 #: seed 000 §II-E: trials and instances per class at 20 N
 SEED_COUNTS = {"juice_bottle_a": (66, 12), "water_bottle": (80, 16), "soda_can": (42, 12), "juice_bottle_b": (41, 10)}
 SEED_SWEEP_TRIALS_PER_STATE = 24
-SEED_RESULTS = {"class_recognition": 0.939, "state_recognition_by_probing_force": {"17": 0.698, "20": 0.833,
-                                                                                    "23": 0.948},
-                "combined_recognition": 0.638}
+SEED_RESULTS: dict[str, Any] = {
+    "class_recognition": 0.939, "combined_recognition": 0.638,
+    "state_recognition_by_probing_force": {"17": 0.698, "20": 0.833, "23": 0.948}}
 PROBING_FORCES_N = (17.0, 20.0, 23.0)
 #: seed 000 §III: 136 trials of 15 containers
 LIQUID_SEED_TRIALS = 136
+#: rigid-block grasps per controller for the impact comparison (Fig. 6 vs Fig. 7)
+IMPACT_TRIALS = 3
 
 
 @dataclass
@@ -130,71 +132,42 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from .grasp_profiles import load_profile
-    from .grasp_trial import TrialConfig
-    from .gripper_client import GripperClient
-    from .lab import EmulatedLab
 
     if args.trials_per_state is not None and args.trials_per_state < 2:
         raise SystemExit("touchstack run container-state: --trials-per-state must be at least 2 "
                          "(cross-validation needs two trials of every class)")
     profile = load_profile(args.gripper)
-    rng = np.random.default_rng(args.seed)
     plan = _plan(args.trials_per_state, args.instances, args.full)
     sweep_per_state = SEED_SWEEP_TRIALS_PER_STATE if args.full else (args.trials_per_state or 2)
-    impact_trials = 3
     sets = 2 if args.holdout_seed is not None else 1
-    total = impact_trials * 2 + sets * (sum(p[0] * len(STATES[c]) for c, p in plan.items())
+    total = IMPACT_TRIALS * 2 + sets * (sum(p[0] * len(STATES[c]) for c, p in plan.items())
                                         + sweep_per_state * 4 * len(PROBING_FORCES_N))
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     print(f"container-state on {profile.name} ({profile.rig}), seed {args.seed}: {total} trials", flush=True)
-    with EmulatedLab(profile.rig, seed=args.seed, fast=not args.realtime,
-                     device_options=profile.options,
-                     serve_only=list(profile.serve_only) if profile.serve_only else None) as lab:
-        assert lab.session is not None
-        client = GripperClient(lab.session, lab.rig, profile.gripper, profile.force)
-        runner = Runner(lab, client, profile, rng, bar=tqdm(total=total, unit="trial", desc="container-state"))
-        try:
-            base = TrialConfig(force_n=20.0)
-            # impact on a rigid block: hybrid vs pure force (Fig. 7 vs Fig. 6)
-            # the block square to the fingers, as in the seed's Fig. 6/7
-            impact = {name: [runner.trial("rigid_block", "", 0, TrialConfig(controller=name, force_n=20.0), 0.0)
-                             for _ in range(impact_trials)] for name in ("hybrid", "force")}
-            sets_trials: list[dict[str, list[Trial]]] = []
-            for k in range(sets):
-                # training instances count from 0; held-out instances are drawn fresh from the holdout seed
-                first = 0 if k == 0 else int(np.random.default_rng(args.holdout_seed).integers(10_000, 1_000_000))
-                cls: list[Trial] = []
-                for c, (per_state, n_inst) in plan.items():
-                    inst = _instances(first, n_inst)
-                    for st in STATES[c]:
-                        for i in range(per_state):
-                            cls.append(runner.trial(c, st, inst[i % n_inst], base))
-                sweep: list[Trial] = []
-                for force in PROBING_FORCES_N:
-                    cfg = TrialConfig(force_n=force)
-                    inst = _instances(first, plan["juice_bottle_a"][1])
-                    for st in STATES["juice_bottle_a"]:
-                        for i in range(sweep_per_state):
-                            sweep.append(runner.trial("juice_bottle_a", st, inst[i % len(inst)], cfg))
-                sets_trials.append({"class": cls, "sweep": sweep})
-        finally:
-            runner.bar.close()
-            client.close()
-        loop_rtt = client.command_rtt_s
-        gaps = client.gaps.summary()
     liquid: dict[str, Any] = {}
+    liquid_job: _Background | None = None
     if not profile.liquid_rig and not args.no_liquid:
         liquid["liquid_skipped"] = f"gripper profile {profile.name!r} has no liquid rig (no arm to roll the wrist)"
         print(liquid["liquid_skipped"], flush=True)
     elif not args.no_liquid:
         from .liquid import SUBJECTS, liquid_experiment
 
+        # §III runs on its own lab (the arm's rig) beside §II's: the two rigs use a laptop's two cores
         per_subject = LIQUID_SEED_TRIALS // len(SUBJECTS) if args.full else max(2, args.trials_per_state or 2)
-        with tqdm(total=sets * len(SUBJECTS) * per_subject, unit="trial", desc="liquid") as bar:
-            liquid = liquid_experiment(profile, seed=args.seed, trials_per_subject=per_subject,
-                                       holdout_seed=args.holdout_seed, fast=not args.realtime, bar=bar)
+        liquid_bar = tqdm(total=sets * len(SUBJECTS) * per_subject, unit="trial", desc="liquid", position=1)
+        liquid_job = _Background(lambda stop: liquid_experiment(
+            profile, seed=args.seed, trials_per_subject=per_subject, holdout_seed=args.holdout_seed,
+            fast=not args.realtime, bar=liquid_bar, stop=stop), on_exit=liquid_bar.close)
+    try:
+        sets_trials, impact, runner, loop_rtt, gaps = _container_trials(args, profile, plan, sets, sweep_per_state,
+                                                                        total)
+        if liquid_job is not None:
+            liquid = liquid_job.result()
+    finally:
+        if liquid_job is not None:
+            liquid_job.cancel()
     wall = time.perf_counter() - wall0
     train = sets_trials[0]
     test = sets_trials[1] if sets == 2 else None
@@ -232,6 +205,89 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _container_trials(args: argparse.Namespace, profile: "GripperProfile", plan: dict[str, tuple[int, int]],
+                      sets: int, sweep_per_state: int, total: int
+                      ) -> tuple[list[dict[str, list[Trial]]], dict[str, list[Trial]], Runner, list[float], Any]:
+    """§II on the gripper's lab: the impact comparison, then per set the class trials and the probing-force sweep."""
+    from tqdm import tqdm
+
+    from .grasp_trial import TrialConfig
+    from .gripper_client import GripperClient
+    from .lab import EmulatedLab
+
+    rng = np.random.default_rng(args.seed)
+    with EmulatedLab(profile.rig, seed=args.seed, fast=not args.realtime,
+                     device_options=profile.options,
+                     serve_only=list(profile.serve_only) if profile.serve_only else None) as lab:
+        assert lab.session is not None
+        client = GripperClient(lab.session, lab.rig, profile.gripper, profile.force)
+        runner = Runner(lab, client, profile, rng, bar=tqdm(total=total, unit="trial", desc="container-state"))
+        try:
+            base = TrialConfig(force_n=20.0)
+            # impact on a rigid block: hybrid vs pure force (Fig. 7 vs Fig. 6)
+            # the block square to the fingers, as in the seed's Fig. 6/7
+            impact = {name: [runner.trial("rigid_block", "", 0, TrialConfig(controller=name, force_n=20.0), 0.0)
+                             for _ in range(IMPACT_TRIALS)] for name in ("hybrid", "force")}
+            sets_trials: list[dict[str, list[Trial]]] = []
+            for k in range(sets):
+                # training instances count from 0; held-out instances are drawn fresh from the holdout seed
+                first = 0 if k == 0 else int(np.random.default_rng(args.holdout_seed).integers(10_000, 1_000_000))
+                cls: list[Trial] = []
+                for c, (per_state, n_inst) in plan.items():
+                    inst = _instances(first, n_inst)
+                    for st in STATES[c]:
+                        for i in range(per_state):
+                            cls.append(runner.trial(c, st, inst[i % n_inst], base))
+                sweep: list[Trial] = []
+                for force in PROBING_FORCES_N:
+                    cfg = TrialConfig(force_n=force)
+                    inst = _instances(first, plan["juice_bottle_a"][1])
+                    for st in STATES["juice_bottle_a"]:
+                        for i in range(sweep_per_state):
+                            sweep.append(runner.trial("juice_bottle_a", st, inst[i % len(inst)], cfg))
+                sets_trials.append({"class": cls, "sweep": sweep})
+        finally:
+            runner.bar.close()
+            client.close()
+        loop_rtt = client.command_rtt_s
+        gaps = client.gaps.summary()
+    return sets_trials, impact, runner, loop_rtt, gaps
+
+
+class _Background:
+    """``fn(stop_event)`` in a thread: :meth:`result` joins it and re-raises its exception; :meth:`cancel` asks it
+    to stop (it tears its lab down after the running trial) and waits for it."""
+
+    def __init__(self, fn: Any, on_exit: Any = None) -> None:
+        import threading
+
+        self.stop = threading.Event()
+        self._value: Any = None
+        self._error: BaseException | None = None
+
+        def body() -> None:
+            try:
+                self._value = fn(self.stop)
+            except BaseException as e:  # handed to the caller's thread by result()
+                self._error = e
+            finally:
+                if on_exit is not None:
+                    on_exit()
+
+        self._thread = threading.Thread(target=body, name="background-experiment", daemon=True)
+        self._thread.start()
+
+    def result(self) -> Any:
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+    def cancel(self) -> None:
+        self.stop.set()
+        self._thread.join()
+
+
 def _median_ms(xs: list[float | None]) -> float | None:
     v = [x for x in xs if x is not None]
     return 1e3 * float(np.median(v)) if v else None
@@ -243,7 +299,7 @@ def evaluate(train: dict[str, list[Trial]], test: dict[str, list[Trial]] | None,
     def rate(ev: dict[str, Any]) -> float:
         return float((ev.get("holdout") or ev["cv"]).recognition_rate)
 
-    cls = _evaluate(train["class"], test and test["class"], lambda t: t.obj)
+    cls = _evaluate(train["class"], test["class"] if test else None, lambda t: t.obj)
     by_force: dict[str, Any] = {}
     for f in PROBING_FORCES_N:
         tr = [t for t in train["sweep"] if t.force_n == f]

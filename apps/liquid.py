@@ -23,6 +23,8 @@ import numpy as np
 from touchstack.control.grasp import WristRoll
 
 if TYPE_CHECKING:  # the heavy modules (sklearn, zenoh) load when the app runs, not when the CLI starts
+    import threading
+
     from .grasp_profiles import GripperProfile
     from .gripper_client import GripperClient
     from .lab import EmulatedLab
@@ -98,7 +100,9 @@ def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperP
 
 
 def liquid_experiment(profile: "GripperProfile", *, seed: int, trials_per_subject: int, holdout_seed: int | None,
-                      fast: bool = True, bar: Any = None) -> dict[str, Any]:
+                      fast: bool = True, bar: Any = None, stop: "threading.Event | None" = None) -> dict[str, Any]:
+    """``stop``: set it to end the experiment after the running trial (the lab is torn down; raises
+    KeyboardInterrupt) — how an app running this beside other work cancels it."""
     from .gripper_client import GripperClient
     from .lab import EmulatedLab
 
@@ -115,6 +119,8 @@ def liquid_experiment(profile: "GripperProfile", *, seed: int, trials_per_subjec
                 trials = []
                 for obj, state, liquid in SUBJECTS:
                     for i in range(trials_per_subject):
+                        if stop is not None and stop.is_set():
+                            raise KeyboardInterrupt("liquid experiment cancelled")
                         trials.append(liquid_trial(lab, client, profile, obj, state, liquid, first + i, rng))
                         if bar is not None:
                             bar.update(1)
