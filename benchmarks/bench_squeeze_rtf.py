@@ -10,8 +10,12 @@ Solver variants ``ITER:cone|pyramid[:RESIDUAL]`` run the same trial under other 
 compares the rigs' settings (``world.SOLVER_ITERATIONS``/``CONE_FRICTION``, first) with exact cone friction (the
 rigs' setting before pyramid friction became the default) in the same run.
 
+The rig trials run the same squeeze on the main job's rig (``container-teensy``, the Teensy firmware emulator over
+its wire protocol) twice: with the firmware's taxel scan rate (``[taxels] scan_hz``) and, as its baseline, with a
+scan every 1 ms control period (``scan_hz = 1000``, what the firmware did before it had a scan timer).
+
     python benchmarks/bench_squeeze_rtf.py [--duration 10] [--repeat 3] [--sensor-hz 100 1000] [--variants ...]
-                                           [--json]
+                                           [--no-rig | --rig-only] [--json]
 
 Wall-clock numbers depend on what else runs on the machine: the load average is printed with them; "CPU RTF"
 (simulated time over this process's CPU time) is the steadier figure on a shared machine.
@@ -29,7 +33,10 @@ from typing import Any
 import pybullet as p
 
 from touchstack.emulators.squeeze import squeeze
+from touchstack.emulators.teensy import load_params
 from touchstack.emulators.world import CONE_FRICTION, SOLVER_ITERATIONS, World
+
+DEFAULT_SCAN_HZ = float(load_params()["taxels"]["scan_hz"])
 
 
 def bare_step_us(n: int = 5000) -> tuple[float, float]:
@@ -67,16 +74,18 @@ def trial(sensors: int, duration_s: float, sensor_hz: float, iterations: int = 5
             "cpu_real_time_factor": duration_s / cpu}
 
 
-def rig_trial(duration_s: float) -> dict[str, Any]:
+def rig_trial(duration_s: float, scan_hz: float | None = None) -> dict[str, Any]:
     """The same squeeze on the main job's rig: ``container-teensy`` in lockstep (as fast as possible), its one device
-    (the Teensy firmware emulator, which reads both pads' taxels every 1 ms control period) closing at 20 mm/s with a
+    (the Teensy firmware emulator, which scans both pads' taxels at its ``[taxels] scan_hz``, or ``scan_hz`` here:
+    1000 = every 1 ms control period, as the firmware did before it had a scan timer) closing at 20 mm/s with a
     20 N limit on the open/full water bottle, typed over its wire protocol."""
     import tempfile
     from pathlib import Path
 
     from touchstack.emulators.rig import Rig
 
-    with tempfile.TemporaryDirectory() as tmp, Rig("container-teensy", seed=0, manual=True,
+    sets = [] if scan_hz is None else [f'gripper.params={{"taxels.scan_hz" = {scan_hz:g}.0}}']
+    with tempfile.TemporaryDirectory() as tmp, Rig("container-teensy", seed=0, manual=True, sets=sets,
                                                     device_dir=Path(tmp) / "dev") as rig:
         rig.scene_command("place", object="water_bottle", state="full_open", instance=0, yaw_rad=0.0)
         emu = rig.emulator("gripper")
@@ -85,7 +94,8 @@ def rig_trial(duration_s: float) -> dict[str, Any]:
         t0, c0 = time.perf_counter(), time.process_time()
         rig.advance(duration_s)
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    return {"rig": "container-teensy", "devices": 1, "real_time_factor": duration_s / wall,
+    return {"rig": "container-teensy", "devices": 1, "scan_hz": scan_hz or DEFAULT_SCAN_HZ,
+            "real_time_factor": duration_s / wall,
             "cpu_real_time_factor": duration_s / cpu, "wall_us_per_step": wall / (duration_s * 1000.0) * 1e6}
 
 
@@ -110,7 +120,8 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+", default=list(dict.fromkeys([rig, f"{SOLVER_ITERATIONS}:cone"])),
                     help=f"ITER:cone|pyramid[:RESIDUAL] solver settings to compare (default {rig}, the rigs', and "
                          f"{SOLVER_ITERATIONS}:cone; RESIDUAL: stop iterating at that squared velocity error)")
-    ap.add_argument("--no-rig", action="store_true", help="skip the container-teensy rig trial")
+    ap.add_argument("--no-rig", action="store_true", help="skip the container-teensy rig trials")
+    ap.add_argument("--rig-only", action="store_true", help="only the container-teensy rig trials")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
     base = [bare_step_us() for _ in range(a.repeat)]
@@ -118,7 +129,7 @@ def main() -> None:
     base_cpu = min(b[1] for b in base)
     rows = []
     load0 = os.getloadavg()
-    for variant in a.variants:
+    for variant in [] if a.rig_only else a.variants:
         it, cone, residual = parse_variant(variant)
         for hz in a.sensor_hz:
             for n in (0, 1, 2, 4) if hz == a.sensor_hz[0] else (1, 2, 4):
@@ -128,10 +139,12 @@ def main() -> None:
                 best["friction"], best["variant"] = "cone" if cone else "pyramid", variant
                 best["step_cost_vs_bare_step"] = best["wall_us_per_step"] / base_wall
                 rows.append(best)
-    rig_row = None if a.no_rig else max((rig_trial(a.duration) for _ in range(a.repeat)),
-                                         key=lambda r: r["real_time_factor"])
-    out: dict[str, Any] = {"machine": machine(), "load_average_at_start": load0, "rig_trial": rig_row, "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
-                                              "cpu_us_per_step": base_cpu},
+    rig_rows = [] if a.no_rig else [
+        max((rig_trial(a.duration, hz) for _ in range(a.repeat)), key=lambda r: r["real_time_factor"])
+        for hz in (None, 1000.0)]  # the firmware's scan rate, then a scan every control period (its baseline)
+    out: dict[str, Any] = {"machine": machine(), "load_average_at_start": load0, "rig_trials": rig_rows,
+                           "baseline": {"name": "bare world step (floor only)", "wall_us_per_step": base_wall,
+                                        "cpu_us_per_step": base_cpu},
            "trial": {"object": "water_bottle", "state": "full_open", "force_n": 20.0, "gripper": "pr2",
                      "duration_s": a.duration, "physics_hz": 1000.0},
            "results": rows}
@@ -160,10 +173,14 @@ def main() -> None:
             print(f"{variant}: lowest RTF with 1-4 sensors at {a.sensor_hz[0]:g} Hz: {worst['real_time_factor']:.1f}x "
                   f"({worst['sensors']} sensors) — {'meets' if worst['real_time_factor'] >= 10 else 'misses'} 10x; "
                   f"lowest CPU RTF {cpu_worst:.1f}x")
-    if rig_row is not None:
-        print(f"rig container-teensy (1 device, teensy-gripper firmware), the same squeeze in lockstep: "
-              f"RTF {rig_row['real_time_factor']:.1f}x, CPU RTF {rig_row['cpu_real_time_factor']:.1f}x, "
-              f"{rig_row['wall_us_per_step']:.0f} µs/step")
+    for r in rig_rows:
+        print(f"rig container-teensy (1 device, teensy-gripper firmware, taxel scan {r['scan_hz']:g} Hz), the same "
+              f"squeeze in lockstep: RTF {r['real_time_factor']:.1f}x, CPU RTF {r['cpu_real_time_factor']:.1f}x, "
+              f"{r['wall_us_per_step']:.0f} µs/step")
+    if len(rig_rows) == 2:
+        print(f"rig: scan at {rig_rows[0]['scan_hz']:g} Hz over scan every 1 ms step: CPU RTF "
+              f"{rig_rows[0]['cpu_real_time_factor'] / rig_rows[1]['cpu_real_time_factor']:.2f}x, wall RTF "
+              f"{rig_rows[0]['real_time_factor'] / rig_rows[1]['real_time_factor']:.2f}x")
 
 
 if __name__ == "__main__":

@@ -249,8 +249,19 @@ class TeensyFirmware:
         self._next_frame_s = 0.0
         self._vel_f = 0.0
         self._prev_pos_m: float | None = None
-        self._last_counts = np.zeros(c.TAXELS, dtype=np.int64)
+        self._last_counts = np.zeros(c.TAXELS, dtype=np.int64)  # the held scan (ADC counts, firmware mN)
         self._last_mn = np.zeros(c.TAXELS, dtype=np.int64)
+        # The 14-channel ADC scan runs on its own timer ([taxels] scan_hz) and for every frame, so each frame carries
+        # a scan of its own control period at any stream rate; between scans the firmware (control, status, TARE)
+        # holds the last.
+        scan_hz = float(self.p["taxels"]["scan_hz"])
+        if not scan_hz > 0.0:
+            raise ValueError(f"teensy firmware: taxels.scan_hz must be > 0, got {scan_hz:g}")
+        self.scan_period_s = 1.0 / scan_hz
+        self._next_scan_s = 0.0
+        self._scan_t_s = float("nan")  # device time of the held scan
+        self._pads_loaded = False  # the held scan's pads carry load (wear in the drift model)
+        self.scans = 0
         self._home_offset_m = 0.0
         self.line_errors = 0
         self._handlers: dict[str, Callable[[c.Command], Out]] = {
@@ -631,10 +642,17 @@ class TeensyFirmware:
 
     # -- the control loop ------------------------------------------------------------------------------------------
     def step(self, t_s: float) -> None:
-        """One control period (the physics step): read sensors, run the mode, drive the motor, stream."""
+        """One control period (the physics step): scan the taxels when due, run the mode, drive the motor, stream."""
         t_s = t_s - self.boot_s
         self.t_s = t_s
         try:
+            frame_due = self.rate_hz > 0.0 and t_s + 1e-9 >= self._next_frame_s
+            if t_s + 1e-9 >= self._next_scan_s:  # the scan timer
+                self._scan()
+                self._next_scan_s = max(self._next_scan_s + self.scan_period_s, t_s + self.scan_period_s / 2)
+            elif frame_due:  # a frame reads the ADC itself and restarts the scan timer
+                self._scan()
+                self._next_scan_s = t_s + self.scan_period_s
             self._control()
         except Exception as e:  # a firmware never dies; it stops the motor and reports
             log.exception("teensy firmware: control step failed; motor stopped, FAULT reported")
@@ -648,11 +666,18 @@ class TeensyFirmware:
             period = 1.0 / self.rate_hz
             self._next_frame_s = max(self._next_frame_s + period, t_s + period / 2)
 
-    def _control(self) -> None:
+    def _scan(self) -> None:
+        """Read the 14 taxels through the ADC chain now; the firmware holds the result until the next scan."""
         forces = self.plant.taxel_forces_n()
         counts = self.taxels.counts(forces)
         self._last_counts = counts
         self._last_mn = self.taxels.to_mn(counts)
+        self._pads_loaded = bool(forces.sum() > 0.5)
+        self._scan_t_s = self.t_s
+        self.scans += 1
+
+    def _control(self) -> None:
+        """One control period on the held scan: the mode's drive command, the motor, the pads' wear."""
         pos = self.opening_m()
         if self._prev_pos_m is not None:
             raw_v = (pos - self._prev_pos_m) / self.dt_s
@@ -680,7 +705,7 @@ class TeensyFirmware:
         elif self.mode == "test" and self.test is not None:
             v_cmd, cap = self._test_control(pos, flim_cap)
         self.motor.step(self.plant, v_cmd, cap, self.dt_s, current_mode=self.mode == "force")
-        self.taxels.step_drift(self.t_s, self.dt_s, bool(forces.sum() > 0.5))
+        self.taxels.step_drift(self.t_s, self.dt_s, self._pads_loaded)
 
     def _test_control(self, pos: float, flim_cap: float) -> tuple[float, float]:
         tr = self.test
@@ -755,6 +780,10 @@ class TeensyFirmware:
         return s
 
     def sample(self) -> c.Sample:
+        """The frame now. A frame reads the ADC itself unless this control period has scanned already (a stream
+        frame's step scans before its control; GET, or a stream that came back as a test ended, scan here)."""
+        if self._scan_t_s != self.t_s:
+            self._scan()
         t_us = int(round(self.t_s * 1e6)) & 0xFFFFFFFF
         return c.Sample(self.seq & 0xFFFF, t_us, max(0, int(round(self.opening_m() * 1e6))),
                         int(round(self._vel_f * 1e6)), int(round(self.motor.current_a * 1000)),
