@@ -155,7 +155,8 @@ def run(args: argparse.Namespace) -> int:
         from .liquid import SUBJECTS, liquid_experiment
 
         # §III runs on its own lab (the arm's rig) beside §II's: the two rigs use a laptop's two cores
-        per_subject = LIQUID_SEED_TRIALS // len(SUBJECTS) if args.full else max(2, args.trials_per_state or 2)
+        per_subject = (-(-LIQUID_SEED_TRIALS // len(SUBJECTS)) if args.full  # at least the seed's 136 in all
+                       else max(2, args.trials_per_state or 2))
         liquid_bar = tqdm(total=sets * len(SUBJECTS) * per_subject, unit="trial", desc="liquid", position=1)
         liquid_job = _Background(lambda stop: liquid_experiment(
             profile, seed=args.seed, trials_per_subject=per_subject, holdout_seed=args.holdout_seed,
