@@ -86,14 +86,15 @@ def run_trial(client: GripperClient, cfg: TrialConfig, open_m: float, *, keep_gr
                 cmd, ctl = ctl.step(s)
             else:
                 cmd = ctl.command(s)
-            if cmd != last:
+            settled = cmd == last  # the controller's set point holds (a force still rising is not rest)
+            if not settled:
                 if last is not None and cmd.mode != last.mode:
                     switched_state_t = s.t_s
                 client.send(cmd)
                 cmd_lat.append(time.perf_counter() - arrived)
                 last = cmd
             in_contact = s.contact_force_n > cfg.contact_threshold_n
-            if in_contact and abs(s.velocity_m_s) < cfg.rest_velocity_m_s:
+            if settled and in_contact and abs(s.velocity_m_s) < cfg.rest_velocity_m_s:
                 rest_since = s.t_s if rest_since is None else rest_since
                 if s.t_s - rest_since >= cfg.rest_window_s + cfg.hold_s:
                     break

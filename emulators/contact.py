@@ -153,15 +153,16 @@ class Contact:
         return float(np.linalg.norm(self.slip_velocity_m_s))
 
 
-def _kinematics(client: int, body: int, link: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(centre of mass, linear velocity, angular velocity) of a base (link -1) or link, world frame."""
+def _kinematics(client: int, body: int, link: int) -> tuple[Any, Any, Any]:
+    """(centre of mass, linear velocity, angular velocity) of a base (link -1) or link, world frame, as pybullet's
+    float tuples."""
     if link < 0:
         lin, ang = p.getBaseVelocity(body, physicsClientId=client)
         com = p.getBasePositionAndOrientation(body, physicsClientId=client)[0]
     else:
         s = p.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=client)
         com, lin, ang = s[0], s[6], s[7]
-    return np.asarray(com), np.asarray(lin), np.asarray(ang)
+    return com, lin, ang
 
 
 def _cross(w: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -215,8 +216,7 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
         fric = (-(l1 * d1[0] + l2 * d2[0]), -(l1 * d1[1] + l2 * d2[1]), -(l1 * d1[2] + l2 * d2[2]))
         key = (other, olink)
         if key not in kins:
-            k = _kinematics(cl, other, olink)
-            kins[key] = (tuple(k[0]), tuple(k[1]), tuple(k[2]))
+            kins[key] = _kinematics(cl, other, olink)
         vo, vp = _vel_at(kins[key], pb), _vel_at(pad_kin, pa)
         rel = (vo[0] - vp[0], vo[1] - vp[1], vo[2] - vp[2])
         dn = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2]
@@ -227,41 +227,38 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
     return out
 
 
-_PERP = np.array([-1.0, 1.0])
 _SQRT2, _SQRT_2PI = math.sqrt(2), math.sqrt(2 * math.pi)
-_PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """``np.triu_indices(n, 1)``, cached: it costs more than the rest of :func:`_bounding_rect` on a few points."""
-    if n not in _PAIRS:
-        _PAIRS[n] = np.triu_indices(n, 1)
-    return _PAIRS[n]
-
-
-def _bounding_rect(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(centre (2,), axes (2, 2) as columns, half-widths (2,)) of the smallest-area rectangle around the points.
+def _bounding_rect(pts: list[list[float]]) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+    """(centre, side direction e, half-widths along e and along e turned +90°) of the smallest-area rectangle
+    around the points.
 
     Its sides lie along some pair of points' direction (a hull edge), so a few points need few candidates. Points
-    pybullet adds inside the region (a third point on a line, a fifth on a face) do not change it."""
-    n = len(uv)
-    if n == 2:
-        return _segment_rect(uv)
-    i, j = _pairs(n)
-    d = uv[j] - uv[i]
-    L = np.hypot(d[:, 0], d[:, 1])
-    keep = L > 1e-9
-    if not keep.any():
-        return uv.mean(0), _EYE2, np.zeros(2)
-    e1 = d[keep] / L[keep, None]  # candidate side directions
-    a = uv @ e1.T  # (n, k) coordinates along each direction ...
-    b = uv @ (e1[:, ::-1] * _PERP).T  # ... and across it (the directions turned by +90°)
-    a_hi, a_lo, b_hi, b_lo = a.max(0), a.min(0), b.max(0), b.min(0)
-    wa, wb = a_hi - a_lo, b_hi - b_lo
-    k = int(np.argmin(wa * wb + 1e-12 * (wa + wb)))  # ties (a line: zero area): the tightest
-    ax = np.array([[e1[k, 0], -e1[k, 1]], [e1[k, 1], e1[k, 0]]])
-    mid = np.array([(a_hi[k] + a_lo[k]) / 2, (b_hi[k] + b_lo[k]) / 2])
-    return ax @ mid, ax, np.array([wa[k] / 2, wb[k] / 2])
+    pybullet adds inside the region (a third point on a line, a fifth on a face) do not change it. Plain floats: a
+    pad has a handful of points, where numpy's per-call overhead was most of the cost."""
+    n = len(pts)
+    best = math.inf
+    rect = None
+    for i in range(n):
+        xi, yi = pts[i]
+        for j in range(i + 1, n):
+            dx, dy = pts[j][0] - xi, pts[j][1] - yi
+            length = math.hypot(dx, dy)
+            if not length > 1e-9:
+                continue
+            ex, ey = dx / length, dy / length  # a candidate side direction
+            a = [x * ex + y * ey for x, y in pts]  # coordinates along it ...
+            b = [y * ex - x * ey for x, y in pts]  # ... and across it
+            a_hi, a_lo, b_hi, b_lo = max(a), min(a), max(b), min(b)
+            wa, wb = a_hi - a_lo, b_hi - b_lo
+            score = wa * wb + 1e-12 * (wa + wb)  # ties (a line: zero area): the tightest
+            if score < best:
+                best, rect = score, (ex, ey, (a_hi + a_lo) / 2, (b_hi + b_lo) / 2, wa / 2, wb / 2)
+    if rect is None:  # the points coincide
+        return (sum(x for x, _ in pts) / n, sum(y for _, y in pts) / n), (1.0, 0.0), (0.0, 0.0)
+    ex, ey, ma, mb, ha, hb = rect
+    return (ex * ma - ey * mb, ey * ma + ex * mb), (ex, ey), (ha, hb)
 
 
 def _gap_slopes(x: list[tuple[float, float]], gaps: list[float], ext: list[int]) -> list[float]:
@@ -284,22 +281,6 @@ def _gap_slopes(x: list[tuple[float, float]], gaps: list[float], ext: list[int])
     return slope
 
 
-def _segment_rect(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`_bounding_rect` of two points (a line contact, the common case) in plain floats: the same rectangle
-    to rounding (~1e-16 m), at a tenth of the numpy calls."""
-    (x0, y0), (x1, y1) = uv.tolist()
-    dx, dy = x1 - x0, y1 - y0
-    length = math.hypot(dx, dy)
-    if not length > 1e-9:
-        return uv.mean(0), _EYE2, np.zeros(2)
-    ex, ey = dx / length, dy / length
-    a0, a1 = x0 * ex + y0 * ey, x1 * ex + y1 * ey  # along the segment ...
-    b0, b1 = y0 * ex - x0 * ey, y1 * ex - x1 * ey  # ... and across it
-    ma, mb = (max(a0, a1) + min(a0, a1)) / 2, (max(b0, b1) + min(b0, b1)) / 2
-    centre = np.array((ex * ma - ey * mb, ey * ma + ex * mb))
-    return centre, np.array(((ex, -ey), (ey, ex))), np.array((abs(a1 - a0) / 2, abs(b1 - b0) / 2))
-
-
 def _winkler_1d(h: float, slope: float, load_m2: float) -> tuple[float, float, float, float]:
     """Pressure profile ∝ (D − slope·x)₊ on [−h, h] (a rigid face tilted by ``slope`` pressed into an elastomer
     layer, each point's pressure ∝ its indentation; ``load_m2`` = ∫ indentation dx, m²). Returns (α, β, lo, hi):
@@ -318,6 +299,19 @@ def _winkler_1d(h: float, slope: float, load_m2: float) -> tuple[float, float, f
     return alpha, beta, lo, hi
 
 
+def _winkler_blurred(x: np.ndarray, lohi: np.ndarray, alpha: Any, beta: Any, s: float) -> np.ndarray:
+    """The profile α + β·x on [lo, hi] = ``lohi`` blurred by a Gaussian of σ = ``s``, at ``x``: (n,) with scalar
+    α, β and (2,) ``lohi``, or (n, 2) with (2,) α, β and (2, 2) ``lohi`` (both axes in one pass: half the numpy
+    calls, the same arithmetic per element)."""
+    z = (x - lohi[:, None]) / s  # (2, ...): both ends in one array
+    e = erf(z / _SQRT2)
+    i0 = 0.5 * (e[0] - e[1])
+    g = np.exp(z * z * -0.5)
+    i1 = x * i0 + s * (g[0] - g[1]) / _SQRT_2PI
+    out: np.ndarray = alpha * i0 + beta * i1
+    return out
+
+
 def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
     """Pressure (Pa) at every sample point of ``geom`` (see the module docstring for the model)."""
     field_pa = np.zeros(len(geom.samples_m))
@@ -330,42 +324,48 @@ def pressure_field(geom: PadGeometry, contacts: list[Contact]) -> np.ndarray:
         total = float(sum(c.normal_force_n for c in cs))
         if total <= 0.0:
             continue
-        uv = np.array([c.pad_uv_m for c in cs])
         a_m = 0.0
         obj = cs[0].obj
         if obj is not None and hasattr(obj, "patch_half_width_m"):
             a_m = float(obj.patch_half_width_m(link, total, e_el, PAD_POISSON))
         var_blur = h2 + a_m * a_m / 5
         s = math.sqrt(var_blur)
+        pts: list[list[float]] = [c.pad_uv_m.tolist() for c in cs]
         if len(cs) > 1:
-            centre, evecs, half = _bounding_rect(uv)
+            (cu, cv), (ex, ey), half = _bounding_rect(pts)
+            # sample offsets in the region's axes (e, e turned +90°)
+            d = (geom.samples_m - (cu, cv)) @ np.array(((ex, -ey), (ey, ex)))
         else:
-            centre, evecs, half = uv[0], _EYE2, np.zeros(2)
-        d = (geom.samples_m - centre) @ evecs  # sample offsets in the region's axes
+            (cu, cv), (ex, ey), half = pts[0], (1.0, 0.0), (0.0, 0.0)
+            d = geom.samples_m - (cu, cv)
         # the body's surface gap over the region, a plane through the manifold points' gaps (least squares)
         ext = [k for k in range(2) if half[k] >= 1e-6]
         slope = [0.0, 0.0]
         if ext:
-            x = ((uv - centre) @ evecs).tolist()
+            x = [((u - cu) * ex + (v - cv) * ey, (v - cv) * ex - (u - cu) * ey) for u, v in pts]
             slope = _gap_slopes(x, [c.gap_m for c in cs], ext)
-        width = 2 * half + 2 * max(a_m, t_el / 2)  # the region's size with the patch the elastomer spreads it to
-        dens: Any = None  # the product of the two axes' factors (the first one as is: 1·x would cost a call)
-        for k in range(2):
-            xk = d[:, k]
-            if half[k] < 1e-6:
-                fk = np.exp(-xk ** 2 / (2 * var_blur)) / math.sqrt(2 * math.pi * var_blur)
-                dens = fk if dens is None else dens * fk
-                continue
-            # Winkler layer: pressure = E/t × indentation; the total load sets how deep the face sinks in (load_m2 =
-            # F·t/(E·width across)), the gaps' slope tilts it. A face sunk millimetres deep barely notices the
-            # solver's 0.1 mm tilts, and lifts off an end smoothly instead of the manifold dropping it.
-            load_m2 = total * t_el / (e_el * width[1 - k])
-            al, be, lo, hi = _winkler_1d(float(half[k]), float(slope[k]), load_m2)
-            z_lo, z_hi = (xk - lo) / s, (xk - hi) / s
-            i0 = 0.5 * (erf(z_lo / _SQRT2) - erf(z_hi / _SQRT2))
-            i1 = xk * i0 + s * (np.exp(-z_lo ** 2 / 2) - np.exp(-z_hi ** 2 / 2)) / _SQRT_2PI
-            fk = al * i0 + be * i1
-            dens = fk if dens is None else dens * fk
+        # the region's size with the patch the elastomer spreads it to
+        width = [2 * half[k] + 2 * max(a_m, t_el / 2) for k in range(2)]
+        # Winkler layer along an extended axis: pressure = E/t × indentation; the total load sets how deep the face
+        # sinks in (load_m2 = F·t/(E·width across)), the gaps' slope tilts it. A face sunk millimetres deep barely
+        # notices the solver's 0.1 mm tilts, and lifts off an end smoothly instead of the manifold dropping it.
+        # Along an axis without extent: the Gaussian blur alone.
+        prof = [_winkler_1d(half[k], slope[k], total * t_el / (e_el * width[1 - k])) for k in ext]
+        if len(ext) == 2:  # a face: both axes in one pass
+            pa = np.array(prof).T  # rows α, β, lo, hi; columns the axes
+            f = _winkler_blurred(d, pa[2:], pa[0], pa[1], s)
+            dens = f[:, 0] * f[:, 1]
+        else:
+            gauss = [k for k in range(2) if k not in ext]
+            xg = d[:, gauss[0]] if len(gauss) == 1 else d
+            g = np.exp(xg * xg / (-2 * var_blur)) / math.sqrt(2 * math.pi * var_blur)
+            if ext:  # a line: the profile along it, the blur across
+                k = ext[0]
+                al, be, lo, hi = prof[0]
+                fk = _winkler_blurred(d[:, k], np.array((lo, hi)), al, be, s)
+                dens = fk * g
+            else:  # a point
+                dens = g[:, 0] * g[:, 1]
         field_pa += total * np.maximum(dens, 0.0)  # = np.clip(dens, 0, None), a quarter of its call cost
     return field_pa
 

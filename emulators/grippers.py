@@ -195,6 +195,7 @@ class PadModel:
     link_index: int
     _cache_step: int = field(default=-1, repr=False)
     _cache: list[Contact] = field(default_factory=list, repr=False)
+    _forces: np.ndarray | None = field(default=None, repr=False)  # taxel forces of _cache
 
     def contacts(self) -> list[Contact]:
         """Contact points on this pad after the last physics step (cached per step)."""
@@ -202,10 +203,16 @@ class PadModel:
         if self._cache_step != w.steps:
             self._cache = contact.pad_contacts(w, self.gripper.body, self.link_index)
             self._cache_step = w.steps
+            self._forces = None
         return self._cache
 
     def taxel_forces_n(self) -> np.ndarray:
-        return contact.taxel_forces_n(self.geometry, self.contacts())
+        """Per-taxel normal force (N) after the last physics step; computed once per step however many readers ask
+        (a device emulator and a test reading the same step)."""
+        cs = self.contacts()
+        if self._forces is None:
+            self._forces = contact.taxel_forces_n(self.geometry, cs)
+        return self._forces.copy()
 
     def taxel_pressures_pa(self) -> np.ndarray:
         return contact.taxel_pressures_pa(self.geometry, self.contacts())

@@ -195,10 +195,22 @@ class ObjectInstance:
         return q * k1 / (k0 + k1), q * k0 / (k0 + k1)
 
     def _k_wall(self, side: int) -> float:
-        a1, b1, a2, b2 = self.params["angular_harmonics"]
-        th = self.surface_angle_rad + (math.pi if side else 0.0)
-        return float(self.params.get("wall_stiffness_n_m", 0.0)) * max(
-            0.2, 1 + a1 * math.cos(th) + b1 * math.sin(th) + a2 * math.cos(2 * th) + b2 * math.sin(2 * th))
+        # a per-step invariant of the force law (pre_step): it changes only with the surface angle, so both sides
+        # are computed once per angle (the wall parameters are fixed when the instance is built)
+        if self._k_wall_angle != self.surface_angle_rad:
+            a1, b1, a2, b2 = self.params["angular_harmonics"]
+            k_w = float(self.params.get("wall_stiffness_n_m", 0.0))
+            ks = []
+            for sd in (0, 1):
+                th = self.surface_angle_rad + (math.pi if sd else 0.0)
+                ks.append(k_w * max(0.2, 1 + a1 * math.cos(th) + b1 * math.sin(th) + a2 * math.cos(2 * th)
+                                    + b2 * math.sin(2 * th)))
+            self._k_walls = (ks[0], ks[1])
+            self._k_wall_angle = self.surface_angle_rad
+        return self._k_walls[side]
+
+    _k_wall_angle: float = math.nan  # the surface angle _k_walls is for
+    _k_walls: tuple[float, float] = (0.0, 0.0)
 
     def pressure_gauge_pa(self, q: float) -> float:
         """Internal gauge pressure (Pa) at total compression ``q`` (closed containers, liquid in an open neck)."""
