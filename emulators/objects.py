@@ -292,10 +292,12 @@ class ObjectInstance:
 
     # --- placement -----------------------------------------------------------------------------------------------
     def place(self, position: tuple[float, float, float], yaw_rad: float = 0.0) -> None:
-        """Put the object (at rest, undeformed) with its base centre at ``position``; yaw turns rigid objects about z.
-        Compliant objects keep their squeeze axis along world x (the compliance is built along it)."""
+        """Put the object (at rest, undeformed) with its base centre at ``position``; yaw turns rigid objects about z
+        (unless the object's data fix it). Compliant objects keep their squeeze axis along world x (the compliance
+        is built along it)."""
         cl = self.world.client
-        yaw = 0.0 if self.compliant else yaw_rad
+        # an object whose grip depends on its orientation is handed over one way round (``place_yaw_rad``)
+        yaw = 0.0 if self.compliant else float(self.params.get("place_yaw_rad", yaw_rad))
         for b, off in zip(self.bodies, self._offsets):
             c, s = math.cos(yaw), math.sin(yaw)
             pos = (position[0] + c * off[0] - s * off[1], position[1] + s * off[0] + c * off[1], position[2] + off[2])
@@ -355,18 +357,81 @@ def _outer_dims(P: dict[str, Any]) -> tuple[str, dict[str, float], float]:
         return shape, {"radius": r}, 2 * r
     if shape == "cylinder":
         return shape, {"radius": float(P["radius_m"]), "height": float(P["height_m"])}, float(P["height_m"])
+    if shape == "compound":  # rigid parts (``parts``) in a frame whose z starts at the object's base
+        return shape, {}, float(P["height_m"])
     return "box", {"hx": float(P["width_m"]) / 2, "hy": float(P["depth_m"]) / 2, "hz": float(P["height_m"]) / 2}, \
         float(P["height_m"])
 
 
 def _build_rigid(world: "World", obj: ObjectInstance) -> None:
     P, cl = obj.params, world.client
-    shape, dims, _ = _outer_dims(P)
-    col = _shape(cl, shape, dims)
-    vis = _shape(cl, shape, dims, collision=False)
-    b = p.createMultiBody(float(P["mass_kg"]), col, vis, (0, 0, 1), physicsClientId=cl)
+    shape, dims, height = _outer_dims(P)
+    offset = (0.0, 0.0, 0.0)
+    if shape == "compound":
+        b, offset = _compound_body(cl, P, height)
+    else:
+        col = _shape(cl, shape, dims)
+        vis = _shape(cl, shape, dims, collision=False)
+        b = p.createMultiBody(float(P["mass_kg"]), col, vis, (0, 0, 1), physicsClientId=cl)
     p.changeDynamics(b, -1, lateralFriction=obj.material.friction, physicsClientId=cl)
-    obj.body, obj.bodies, obj._offsets = b, [b], [(0.0, 0.0, 0.0)]
+    obj.body, obj.bodies, obj._offsets = b, [b], [offset]
+
+
+_AXIS_TURN = {"x": (0.0, math.pi / 2, 0.0), "y": (-math.pi / 2, 0.0, 0.0), "z": (0.0, 0.0, 0.0)}  # cylinder z → axis
+
+
+def _compound_body(cl: int, P: dict[str, Any], height: float) -> tuple[int, tuple[float, float, float]]:
+    """One rigid body from ``parts`` (boxes ``size_m``, cylinders ``radius_m``/``length_m`` along ``axis``, at
+    ``centre_m`` with z from the base, each carrying ``mass_fraction`` of ``mass_kg``). Its centre of mass and
+    inertia are those of the parts as solids (parallel axes), not Bullet's bounding-box estimate for a compound:
+    where the mass sits below a narrow grip is what makes such an object turn in the fingers. The body's frame is
+    its centre of mass (pybullet places a base by it); returns the body and that centre's offset from the middle of
+    the object's height, for placing it."""
+    parts = P["parts"]
+    mass = float(P["mass_kg"])
+    types, radii, halves, lengths, pos, orn = [], [], [], [], [], []
+    com = np.zeros(3)
+    for q in parts:
+        c = np.asarray(q["centre_m"], dtype=float) - (0.0, 0.0, height / 2)  # body frame: centred on the height
+        com += float(q["mass_fraction"]) * c
+        pos.append(c.tolist())
+        if q["shape"] == "box":
+            types.append(p.GEOM_BOX)
+            halves.append([float(v) / 2 for v in q["size_m"]])
+            radii.append(0.0)
+            lengths.append(0.0)
+            orn.append([0.0, 0.0, 0.0, 1.0])
+        elif q["shape"] == "cylinder":
+            types.append(p.GEOM_CYLINDER)
+            halves.append([0.0, 0.0, 0.0])
+            radii.append(float(q["radius_m"]))
+            lengths.append(float(q["length_m"]))
+            orn.append(list(p.getQuaternionFromEuler(_AXIS_TURN[q.get("axis", "z")])))
+        else:
+            raise ValueError(f"object {P['name']!r}: part shape {q['shape']!r} is not box or cylinder")
+    com /= sum(float(q["mass_fraction"]) for q in parts)
+    inertia = np.zeros(3)
+    pos = [(np.asarray(c) - com).tolist() for c in pos]
+    for q, c in zip(parts, pos):
+        m = mass * float(q["mass_fraction"])
+        if q["shape"] == "box":
+            sx, sy, sz = (float(v) for v in q["size_m"])
+            own = m / 12 * np.array([sy * sy + sz * sz, sx * sx + sz * sz, sx * sx + sy * sy])
+        else:
+            r, ln = float(q["radius_m"]), float(q["length_m"])
+            across, along = m * (3 * r * r + ln * ln) / 12, m * r * r / 2
+            k = "xyz".index(q.get("axis", "z"))
+            own = np.full(3, across)
+            own[k] = along
+        d = np.asarray(c)
+        inertia += own + m * (d @ d - d * d)  # parallel axes (the parts' products of inertia are left out)
+    kw: dict[str, Any] = {"shapeTypes": types, "radii": radii, "halfExtents": halves, "lengths": lengths,
+                          "physicsClientId": cl}
+    col = p.createCollisionShapeArray(collisionFramePositions=pos, collisionFrameOrientations=orn, **kw)
+    vis = p.createVisualShapeArray(visualFramePositions=pos, visualFrameOrientations=orn, **kw)
+    b = p.createMultiBody(mass, col, vis, (0, 0, 1), physicsClientId=cl)
+    p.changeDynamics(b, -1, localInertiaDiagonal=inertia.tolist(), physicsClientId=cl)
+    return int(b), (float(com[0]), float(com[1]), float(com[2]))
 
 
 def _build_two_sided(world: "World", obj: ObjectInstance) -> None:
