@@ -81,11 +81,11 @@ def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *
         pads = list(g.pads.values())
         readers = [pads[i % len(pads)] for i in range(sensors)]
         n = int(round(duration_s * physics_hz))
-        t = np.empty(n)
-        dist = np.empty(n)
+        jaw_q = np.empty((n, len(g.jaw.joints)))  # the jaw's joint positions; the opening is computed after the loop
         force = np.empty(n)
         both = np.empty(n, dtype=bool)
         jaw, body, cl = g.jaw, g.body, world.client
+        jaw_body, jaw_idx = jaw.joints[0].body, [j.index for j in jaw.joints]
         links = [pad.link_index for pad in pads]
         jaw.set_velocity(-close_speed_m_s, force_n)
         wall0 = time.perf_counter()
@@ -102,11 +102,13 @@ def squeeze(object_name: str, state: str | None = None, force_n: float = 20.0, *
                 if cp[3] in per_link:
                     per_link[cp[3]] += cp[9]
             fl = list(per_link.values())
-            t[i] = world.time_s
-            dist[i] = jaw.position
+            jaw_q[i] = [st[0] for st in pb.getJointStates(jaw_body, jaw_idx, physicsClientId=cl)]
             force[i] = sum(fl) / len(fl)
             both[i] = min(fl) > contact_threshold_n
         wall = time.perf_counter() - wall0
+        # time and opening as World.time_s and Actuator.position give them, for every step at once
+        t = np.arange(1, n + 1) * world.dt_s
+        dist = ((jaw_q - jaw.offsets) * jaw.ratios).sum(axis=1) / float((jaw.ratios ** 2).sum())
     finally:
         world.close()
     first_i = int(np.argmax(both)) if both.any() else -1
