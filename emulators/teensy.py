@@ -152,14 +152,14 @@ class TaxelChain:
         self._loaded = loaded
 
     def counts(self, force_n: np.ndarray) -> np.ndarray:
-        f = np.clip(np.asarray(force_n, dtype=float), 0.0, None)
+        f = np.maximum(np.asarray(force_n, dtype=float), 0.0)  # = np.clip(.., 0, None) at a fraction of its call cost
         sens = self.sens * self.wear
         off = self.offset
         if self.drift_on:
             sens = sens * (1.0 + self.drift["sensitivity_per_k"] * self.temp_k)
             off = off + self.drift["offset_counts_per_k"] * self.temp_k
         v = off + sens * self.sat_n * (1.0 - np.exp(-f / self.sat_n)) + self.rng.normal(0.0, self.noise, f.shape)
-        out: np.ndarray = np.clip(np.rint(v), 0, self.full).astype(np.int64)
+        out: np.ndarray = np.minimum(np.maximum(np.rint(v), 0.0), self.full).astype(np.int64)
         return out
 
     def to_mn(self, counts: np.ndarray) -> np.ndarray:
