@@ -260,13 +260,18 @@ def _squeeze_sum(b: Bench) -> float:
 
 
 def test_drift_is_off_by_default_and_seed_002_like_when_on() -> None:
+    # the trend per squeeze over 12 squeezes: a line through single frames, whose noise (σ of a 14-taxel sum ≈ 28 mN)
+    # leaves the slope a standard error of ~2.3 mN per squeeze
+    n = np.arange(12)
     steady = Bench(SpringPlant(width_m=0.05, stiffness_n_m=3000.0, opening_m=0.08))
-    first = [_squeeze_sum(steady) for _ in range(8)]
-    assert np.ptp(first) < 0.2  # repeatable squeezes: noise only (σ of a 14-taxel sum ≈ 28 mN)
+    first = [_squeeze_sum(steady) for _ in n]
+    assert np.ptp(first) < 0.2  # repeatable squeezes: noise only
+    assert abs(np.polyfit(n, first, 1)[0]) < 0.012
     drifting = Bench(SpringPlant(width_m=0.05, stiffness_n_m=3000.0, opening_m=0.08), drift=True)
-    sums = [_squeeze_sum(drifting) for _ in range(8)]
-    # the same squeeze reads lower with use (pad wear) and with the board warming up (sensitivity per kelvin)
-    assert sums[-1] < sums[0] - 0.2
+    sums = [_squeeze_sum(drifting) for _ in n]
+    # the same squeeze reads lower with use (pad wear, 0.4 % per squeeze of ~6 N: -24 mN) and with the board
+    # warming up (sensitivity per kelvin)
+    assert np.polyfit(n, sums, 1)[0] < -0.012
     drifting.run(0.05)
     drifting.type("GET\r\n")
     idle = [x for x in drifting.lines() if isinstance(x, c.Sample)][-1]
