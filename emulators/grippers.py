@@ -112,7 +112,7 @@ class Joint:
                                     physicsClientId=self.world.client)
             self._torque_mode = True
         lim = self.max_force if self.max_force > 0 else abs(torque)
-        self._commanded_torque = float(np.clip(torque, -lim, lim))
+        self._commanded_torque = max(-lim, min(lim, float(torque)))  # np.clip costs ~5 µs a call, every step
         p.setJointMotorControl2(self.body, self.index, p.TORQUE_CONTROL, force=self._commanded_torque,
                                 physicsClientId=self.world.client)
 
