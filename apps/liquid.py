@@ -29,15 +29,30 @@ if TYPE_CHECKING:  # the heavy modules (sklearn, zenoh) load when the app runs, 
     from .gripper_client import GripperClient
     from .lab import EmulatedLab
 
-#: (object, state, has liquid): containers with and without liquid and a rigid dummy of a full bottle's weight.
-#: Not yet: the seed's heavy object that slips in the grasp (tape dispenser) — the scene has no such object.
+#: (object, state, has liquid): containers with and without liquid, a rigid dummy of a full bottle's weight, and
+#: the seed's heavy object that slips in the grasp (§III-E: its slip looks like sloshing to σ).
 SUBJECTS = (("juice_bottle_a", "full_closed", True), ("juice_bottle_a", "empty_closed", False),
             ("juice_bottle_b", "full_closed", True), ("juice_bottle_b", "empty_closed", False),
             ("water_bottle", "full_closed", True), ("water_bottle", "empty_closed", False),
-            ("dummy", "", False))
+            ("dummy", "", False), ("tape_dispenser", "", False))
 SEED_RESULTS = {"liquid_recognition_sigma": 0.919, "liquid_recognition_sigma_weight": 0.985}
 ROLL = WristRoll(frequency_hz=0.6, amplitude_rad=0.6)
 LIFT_M = 0.08
+#: the roll swells to its amplitude over half a period and dies away over another, so the wrist starts and stops at
+#: rest: a roll started at full speed jerks the hand (the arm at its speed limit until it catches up), one stopped
+#: at full speed halts it within a step, and the gripped object feels both as impacts no liquid made
+FADE_S = 0.5 / ROLL.frequency_hz
+
+
+def roll_points(centre_rad: float, roll_s: float, dt_s: float = 0.01) -> list[list[float]]:
+    """Wrist set points [[t_s, angle_rad], ...]: ``ROLL`` about the wrist's angle now (``centre_rad``), full
+    amplitude from FADE_S for ``roll_s``, faded in and out by raised-cosine ramps of FADE_S."""
+    total = roll_s + 2 * FADE_S
+    t = np.arange(0.0, total + dt_s / 2, dt_s)
+    ramp = np.clip(np.minimum(t, total - t) / FADE_S, 0.0, 1.0)
+    env = 0.5 - 0.5 * np.cos(np.pi * ramp)
+    roll = WristRoll(ROLL.frequency_hz, ROLL.amplitude_rad, centre_rad)
+    return [[float(ti), centre_rad + float(e) * (roll.angle_rad(float(ti)) - centre_rad)] for ti, e in zip(t, env)]
 
 
 @dataclass
@@ -76,21 +91,20 @@ def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperP
                            np.zeros(0), np.zeros(0), f"grasp: {grasp.error}")
     # the switching controller's last command, hold the probing force, stays active while the arm moves
     t_lift = client.wait_update().t_s
-    lab.scene("lift", height_m=LIFT_M, duration_s=1.0)
+    lifted = lab.scene("lift", height_m=LIFT_M, duration_s=1.0)
     client.wait_until(lambda s: s.t_s >= t_lift + 1.5)
-    ts = np.arange(0.0, roll_s + 1e-9, 0.01)
-    points = [[float(t), ROLL.angle_rad(float(t))] for t in ts]
+    points = roll_points(float(lifted.get("wrist_angle_rad", 0.0)), roll_s)
     rec = client.start_recording()
     t_roll = client.wait_update().t_s
     lab.scene("wrist_trajectory", points=points)
-    client.wait_until(lambda s: s.t_s >= t_roll + roll_s + 0.2, timeout_s=120.0)
+    client.wait_until(lambda s: s.t_s >= t_roll + points[-1][0] + 0.2, timeout_s=120.0)
     client.stop_recording()
     client.call("stop")
     open_fully(client, profile.open_m)  # put it down: the next placement starts from an empty hand
     lab.scene("home")
     sig = rec.arrays()
     t, tax = sig["t_s"], sig.get("taxels", np.zeros((0, 0)))
-    window = (t >= t_roll) & (t <= t_roll + roll_s)
+    window = (t >= t_roll + FADE_S) & (t <= t_roll + FADE_S + roll_s)  # the full-amplitude roll
     if window.sum() < 20 or tax.ndim != 2 or tax.shape[1] == 0:
         return LiquidTrial(obj, state, liquid, instance, float("nan"), float("nan"), weight, roll_s, t, np.zeros(0),
                            "too few tactile samples in the rolling window")

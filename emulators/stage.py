@@ -19,17 +19,28 @@ if TYPE_CHECKING:
 
 @dataclass
 class _Trajectory:
-    """Wrist-roll set points (t_s relative to its start, angle_rad), linearly interpolated."""
+    """Wrist-roll set points (t_s relative to its start, angle_rad), interpolated by a cubic spline, as a robot's
+    trajectory controller interpolates waypoints: velocity and acceleration stay continuous. Straight lines between
+    the points would step the velocity at every point (a 10 ms grid: an acceleration impulse at 100 Hz, which a
+    gripped object feels as a 100 Hz shake)."""
 
     start_s: float
     t_s: np.ndarray
     angle_rad: np.ndarray
+    _spline: Any = None
+
+    def __post_init__(self) -> None:
+        from scipy.interpolate import CubicSpline
+
+        self._spline = CubicSpline(self.t_s, self.angle_rad) if len(self.t_s) > 2 else None
 
     def at(self, t: float) -> float | None:
         rel = t - self.start_s
         if rel > self.t_s[-1]:
             return None
-        return float(np.interp(rel, self.t_s, self.angle_rad))
+        if self._spline is None:
+            return float(np.interp(rel, self.t_s, self.angle_rad))
+        return float(self._spline(min(max(rel, float(self.t_s[0])), float(self.t_s[-1]))))
 
 
 @dataclass

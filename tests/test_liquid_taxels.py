@@ -10,11 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from touchstack.control.grasp import WristRoll
+from touchstack.apps.liquid import FADE_S, roll_points
 from touchstack.emulators.rig import Rig
 from touchstack.perception.container import highpass_feature
-
-ROLL = WristRoll(frequency_hz=0.6, amplitude_rad=0.6)
 
 
 def test_rolled_dummy_taxels_follow_the_pad_force(tmp_path: Path) -> None:
@@ -30,11 +28,12 @@ def test_rolled_dummy_taxels_follow_the_pad_force(tmp_path: Path) -> None:
         rig.advance(3.0)
         rig.scene_command("lift", height_m=0.08, duration_s=1.0)
         rig.advance(1.5)
-        ts = np.arange(0.0, 3.0 + 1e-9, 0.01)
-        rig.scene_command("wrist_trajectory", points=[[float(t), ROLL.angle_rad(float(t))] for t in ts])
+        pts = roll_points(rig.scene.arm.wrist_angle_rad, 2.0)  # the app's roll: from rest, about the wrist's angle
+        rig.scene_command("wrist_trajectory", points=pts)
+        t_roll = rig.time_s
         pads = rig.scene.gripper.pads
         share, total, t_s, frames = [], [], [], []
-        for k in range(3000):
+        for k in range(int(round(pts[-1][0] / 0.001))):
             rig.advance(0.001)
             f = [pads[n].normal_force_n() for n in ("left", "right")]
             s = [float(pads[n].taxel_forces_n().sum()) for n in ("left", "right")]
@@ -48,6 +47,6 @@ def test_rolled_dummy_taxels_follow_the_pad_force(tmp_path: Path) -> None:
     assert np.abs(np.diff(share_a, axis=0)).max() < 0.03
     assert np.abs(np.diff(total_a, axis=0)).max() < 3.0
     t, x = np.array(t_s), np.array(frames)
-    w = t >= t[0] + 0.5  # past the roll's start (it starts at full speed)
+    w = (t >= t_roll + FADE_S) & (t <= t_roll + FADE_S + 2.0)  # the app's window: the full-amplitude roll
     _, sigma = highpass_feature(t[w], x[w])
     assert sigma < 0.15
