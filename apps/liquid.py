@@ -108,9 +108,19 @@ def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperP
     if window.sum() < 20 or tax.ndim != 2 or tax.shape[1] == 0:
         return LiquidTrial(obj, state, liquid, instance, float("nan"), float("nan"), weight, roll_s, t, np.zeros(0),
                            "too few tactile samples in the rolling window")
+    held = _held_throughout(tax[window])
     mu, sigma = highpass_feature(t[window], tax[window])
+    if not held:  # a dropped object was not rolled: its σ (the taxels' noise) would pass for an empty bottle
+        return LiquidTrial(obj, state, liquid, instance, sigma, mu, weight, float(t[-1] - t[0]), t[window] - t_roll,
+                           highpass_norm(t[window], tax[window]), "the object left the grasp during the roll")
     return LiquidTrial(obj, state, liquid, instance, sigma, mu, weight, float(t[-1] - t[0]), t[window] - t_roll,
                        highpass_norm(t[window], tax[window]))
+
+
+def _held_throughout(taxels: np.ndarray, contact_n: float = 0.3) -> bool:
+    """Both fingers' taxels carry load in every sample (finger A's taxels are the first half)."""
+    half = taxels.shape[1] // 2
+    return bool(np.all(taxels[:, :half].sum(axis=1) > contact_n) and np.all(taxels[:, half:].sum(axis=1) > contact_n))
 
 
 def liquid_experiment(profile: "GripperProfile", *, seed: int, trials_per_subject: int, holdout_seed: int | None,
@@ -225,6 +235,10 @@ def report_lines(r: dict[str, Any]) -> list[str]:
         sig = "n/a" if v["sigma_mean_n"] is None else f"{v['sigma_mean_n']:.4f} ± {v['sigma_std_n']:.4f}"
         w = "n/a" if v["weight_kg"] is None else f"{v['weight_kg']:.3f}"
         lines.append(f"| {k} | {'yes' if v['liquid'] else 'no'} | {w} | {v['trials']} | {sig} |")
+    failed = [t for t in r["liquid_trials"] if t["error"]]
+    if failed:
+        lines += ["", f"Excluded (failed) trials: {len(failed)}: " + "; ".join(
+            f"{t['object']}/{t['state'] or '-'} #{t['instance']}: {t['error']}" for t in failed)]
     lines += ["", "![liquid](liquid.png)", ""]
     return lines
 
