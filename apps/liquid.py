@@ -2,9 +2,10 @@
 the wrist side to side at 0.6 Hz, and look at the high-frequency energy of the tactile signal.
 
 Per trial the app grasps with the switching controller, asks the rig's arm (its stage) to lift and then to follow a
-wrist-roll trajectory planned by ``control.grasp.WristRoll``, records the taxels meanwhile, and computes σ of the
-5 Hz-high-passed, taxel-combined signal (eq. 16–18) over the rolling window. Decision trees classify with σ alone and
-with σ plus the weight a scale reports, by 10-fold CV and, with ``--holdout-seed``, on fresh instances.
+wrist-roll trajectory planned by ``control.grasp.WristRoll`` (from rest, faded in and out), records the taxels
+meanwhile, and computes σ of the 5 Hz-high-passed, taxel-combined signal (eq. 16–18) over the full-amplitude roll; a
+trial whose object is not held throughout it fails (excluded, listed in the report). Decision trees classify with σ
+alone and with σ plus the weight a scale reports, by 10-fold CV and, with ``--holdout-seed``, on fresh instances.
 """
 
 from __future__ import annotations
@@ -112,7 +113,8 @@ def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperP
     mu, sigma = highpass_feature(t[window], tax[window])
     if not held:  # a dropped object was not rolled: its σ (the taxels' noise) would pass for an empty bottle
         return LiquidTrial(obj, state, liquid, instance, sigma, mu, weight, float(t[-1] - t[0]), t[window] - t_roll,
-                           highpass_norm(t[window], tax[window]), "the object left the grasp during the roll")
+                           highpass_norm(t[window], tax[window]),
+                           "the object was not held throughout the roll (a finger's taxels < 0.3 N)")
     return LiquidTrial(obj, state, liquid, instance, sigma, mu, weight, float(t[-1] - t[0]), t[window] - t_roll,
                        highpass_norm(t[window], tax[window]))
 
