@@ -2,9 +2,8 @@
 the wrist side to side at 0.6 Hz, and look at the high-frequency energy of the tactile signal.
 
 Per trial the app grasps with the switching controller, asks the rig's arm (its stage) to lift and then to follow a
-wrist-roll trajectory planned by ``control.grasp.WristRoll`` (from rest, faded in and out), records the taxels
-meanwhile, and computes σ of the 5 Hz-high-passed, taxel-combined signal (eq. 16–18) over the full-amplitude roll; a
-trial whose object is not held throughout it fails (excluded, listed in the report). Decision trees classify with σ
+wrist-roll trajectory planned by ``control.grasp.WristRoll``, records the taxels meanwhile, and computes σ of the
+5 Hz-high-passed, taxel-combined signal (eq. 16–18) over the roll; a trial whose object is not held throughout it fails (excluded, listed in the report). Decision trees classify with σ
 alone and with σ plus the weight a scale reports, by 10-fold CV and, with ``--holdout-seed``, on fresh instances.
 """
 
@@ -39,21 +38,15 @@ SUBJECTS = (("juice_bottle_a", "full_closed", True), ("juice_bottle_a", "empty_c
 SEED_RESULTS = {"liquid_recognition_sigma": 0.919, "liquid_recognition_sigma_weight": 0.985}
 ROLL = WristRoll(frequency_hz=0.6, amplitude_rad=0.6)
 LIFT_M = 0.08
-#: the roll swells to its amplitude over half a period and dies away over another, so the wrist starts and stops at
-#: rest: a roll started at full speed jerks the hand (the arm at its speed limit until it catches up), one stopped
-#: at full speed halts it within a step, and the gripped object feels both as impacts no liquid made
-FADE_S = 0.5 / ROLL.frequency_hz
 
 
-def roll_points(centre_rad: float, roll_s: float, dt_s: float = 0.01) -> list[list[float]]:
-    """Wrist set points [[t_s, angle_rad], ...]: ``ROLL`` about the wrist's angle now (``centre_rad``), full
-    amplitude from FADE_S for ``roll_s``, faded in and out by raised-cosine ramps of FADE_S."""
-    total = roll_s + 2 * FADE_S
-    t = np.arange(0.0, total + dt_s / 2, dt_s)
-    ramp = np.clip(np.minimum(t, total - t) / FADE_S, 0.0, 1.0)
-    env = 0.5 - 0.5 * np.cos(np.pi * ramp)
-    roll = WristRoll(ROLL.frequency_hz, ROLL.amplitude_rad, centre_rad)
-    return [[float(ti), centre_rad + float(e) * (roll.angle_rad(float(ti)) - centre_rad)] for ti, e in zip(t, env)]
+def roll_points(roll_s: float, dt_s: float = 0.01) -> list[list[float]]:
+    """Wrist set points [[t_s, angle_rad], ...]: ``ROLL`` (0.6 Hz about the hand's neutral angle) for ``roll_s``.
+
+    A roll faded in and out about the wrist's angle after the lift was tried (it removes the start's jerk): in the
+    bus-driven app it made the rigid dummy's load step between taxels early in the roll (σ 0.24-0.37 N in 7 trials,
+    against 0.05-0.06 N with this roll, and 0.065 ± 0.043 N over the full run's 20)."""
+    return [[float(t), ROLL.angle_rad(float(t))] for t in np.arange(0.0, roll_s + dt_s / 2, dt_s)]
 
 
 @dataclass
@@ -92,9 +85,9 @@ def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperP
                            np.zeros(0), np.zeros(0), f"grasp: {grasp.error}")
     # the switching controller's last command, hold the probing force, stays active while the arm moves
     t_lift = client.wait_update().t_s
-    lifted = lab.scene("lift", height_m=LIFT_M, duration_s=1.0)
+    lab.scene("lift", height_m=LIFT_M, duration_s=1.0)
     client.wait_until(lambda s: s.t_s >= t_lift + 1.5)
-    points = roll_points(float(lifted.get("wrist_angle_rad", 0.0)), roll_s)
+    points = roll_points(roll_s)
     rec = client.start_recording()
     t_roll = client.wait_update().t_s
     lab.scene("wrist_trajectory", points=points)
@@ -105,7 +98,7 @@ def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperP
     lab.scene("home")
     sig = rec.arrays()
     t, tax = sig["t_s"], sig.get("taxels", np.zeros((0, 0)))
-    window = (t >= t_roll + FADE_S) & (t <= t_roll + FADE_S + roll_s)  # the full-amplitude roll
+    window = (t >= t_roll) & (t <= t_roll + roll_s)
     if window.sum() < 20 or tax.ndim != 2 or tax.shape[1] == 0:
         return LiquidTrial(obj, state, liquid, instance, float("nan"), float("nan"), weight, roll_s, t, np.zeros(0),
                            "too few tactile samples in the rolling window")

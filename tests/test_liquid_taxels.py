@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from touchstack.apps.liquid import FADE_S, roll_points
+from touchstack.apps.liquid import roll_points
 from touchstack.emulators.rig import Rig
 from touchstack.perception.container import highpass_feature
 
@@ -28,7 +28,7 @@ def test_rolled_dummy_taxels_follow_the_pad_force(tmp_path: Path) -> None:
         rig.advance(3.0)
         rig.scene_command("lift", height_m=0.08, duration_s=1.0)
         rig.advance(1.5)
-        pts = roll_points(rig.scene.arm.wrist_angle_rad, 2.0)  # the app's roll: from rest, about the wrist's angle
+        pts = roll_points(2.0)  # the app's roll
         rig.scene_command("wrist_trajectory", points=pts)
         t_roll = rig.time_s
         pads = rig.scene.gripper.pads
@@ -47,6 +47,6 @@ def test_rolled_dummy_taxels_follow_the_pad_force(tmp_path: Path) -> None:
     assert np.abs(np.diff(share_a, axis=0)).max() < 0.03
     assert np.abs(np.diff(total_a, axis=0)).max() < 3.0
     t, x = np.array(t_s), np.array(frames)
-    w = (t >= t_roll + FADE_S) & (t <= t_roll + FADE_S + 2.0)  # the app's window: the full-amplitude roll
+    w = (t >= t_roll) & (t <= t_roll + 2.0)  # the app's window
     _, sigma = highpass_feature(t[w], x[w])
     assert sigma < 0.15
