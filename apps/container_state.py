@@ -190,6 +190,7 @@ def run(args: argparse.Namespace) -> int:
     results["liquid_recognition_sigma"] = liquid.get("liquid_recognition_sigma")
     results["liquid_recognition_sigma_weight"] = liquid.get("liquid_recognition_sigma_weight")
     results["trials"] += len(liquid.get("liquid_trials", []))
+    results["failed_trials"] += int(liquid.get("liquid_failed_trials", 0))
     results["sim_s"] += sum(t["sim_s"] for t in liquid.get("liquid_trials", []))
     from .container_report import write_report
 
