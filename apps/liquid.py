@@ -3,8 +3,9 @@ the wrist side to side at 0.6 Hz, and look at the high-frequency energy of the t
 
 Per trial the app grasps with the switching controller, asks the rig's arm (its stage) to lift and then to follow a
 wrist-roll trajectory planned by ``control.grasp.WristRoll``, records the taxels meanwhile, and computes σ of the
-5 Hz-high-passed, taxel-combined signal (eq. 16–18) over the roll; a trial whose object is not held throughout it fails (excluded, listed in the report). Decision trees classify with σ
-alone and with σ plus the weight a scale reports, by 10-fold CV and, with ``--holdout-seed``, on fresh instances.
+5 Hz-high-passed, taxel-combined signal (eq. 16–18) over the roll; a trial whose object is not held throughout it
+fails (excluded, listed in the report). Decision trees classify with σ alone and with σ plus the weight a scale
+reports, by 10-fold CV and, with ``--holdout-seed``, on fresh instances.
 """
 
 from __future__ import annotations
@@ -79,7 +80,8 @@ def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperP
     placed = lab.scene("place", object=obj, state=state or None, instance=instance,
                        yaw_rad=float(rng.uniform(0, 2 * np.pi)))
     weight = float(placed.get("object_mass_kg", 0.0))
-    grasp = run_trial(client, TrialConfig(force_n=20.0, hold_s=0.2), profile.open_m, keep_grip=True)
+    cfg = TrialConfig(force_n=20.0, hold_s=0.2)
+    grasp = run_trial(client, cfg, profile.open_m, keep_grip=True)
     if grasp.error:
         return LiquidTrial(obj, state, liquid, instance, float("nan"), float("nan"), weight, grasp.sim_s,
                            np.zeros(0), np.zeros(0), f"grasp: {grasp.error}")
@@ -102,17 +104,16 @@ def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperP
     if window.sum() < 20 or tax.ndim != 2 or tax.shape[1] == 0:
         return LiquidTrial(obj, state, liquid, instance, float("nan"), float("nan"), weight, roll_s, t, np.zeros(0),
                            "too few tactile samples in the rolling window")
-    held = _held_throughout(tax[window])
     mu, sigma = highpass_feature(t[window], tax[window])
-    if not held:  # a dropped object was not rolled: its σ (the taxels' noise) would pass for an empty bottle
-        return LiquidTrial(obj, state, liquid, instance, sigma, mu, weight, float(t[-1] - t[0]), t[window] - t_roll,
-                           highpass_norm(t[window], tax[window]),
-                           "the object was not held throughout the roll (a finger's taxels < 0.3 N)")
+    # a dropped object was not rolled: its σ (the taxels' noise) would pass for an empty bottle
+    contact_n = cfg.contact_threshold_n  # what the grasp took for contact
+    dropped = "" if _held_throughout(tax[window], contact_n) else \
+        f"the object was not held throughout the roll (a finger's taxels < {contact_n:g} N)"
     return LiquidTrial(obj, state, liquid, instance, sigma, mu, weight, float(t[-1] - t[0]), t[window] - t_roll,
-                       highpass_norm(t[window], tax[window]))
+                       highpass_norm(t[window], tax[window]), dropped)
 
 
-def _held_throughout(taxels: np.ndarray, contact_n: float = 0.3) -> bool:
+def _held_throughout(taxels: np.ndarray, contact_n: float) -> bool:
     """Both fingers' taxels carry load in every sample (finger A's taxels are the first half)."""
     half = taxels.shape[1] // 2
     return bool(np.all(taxels[:, :half].sum(axis=1) > contact_n) and np.all(taxels[:, half:].sum(axis=1) > contact_n))

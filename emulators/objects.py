@@ -150,6 +150,8 @@ class ObjectInstance:
     compliant: bool = False
     surface_angle_rad: float = 0.0
     _hook: Any = None
+    _k_wall_angle: float = field(default=math.nan, init=False, repr=False)  # the surface angle _k_walls is for
+    _k_walls: tuple[float, float] = field(default=(0.0, 0.0), init=False, repr=False)
 
     @property
     def name(self) -> str:
@@ -209,8 +211,6 @@ class ObjectInstance:
             self._k_wall_angle = self.surface_angle_rad
         return self._k_walls[side]
 
-    _k_wall_angle: float = math.nan  # the surface angle _k_walls is for
-    _k_walls: tuple[float, float] = (0.0, 0.0)
 
     def pressure_gauge_pa(self, q: float) -> float:
         """Internal gauge pressure (Pa) at total compression ``q`` (closed containers, liquid in an open neck)."""

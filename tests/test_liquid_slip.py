@@ -101,4 +101,4 @@ def test_rolled_tape_dispenser_slips_and_the_app_sees_whether_it_stayed_held(tmp
     t, x = np.array(t_s), np.array(frames)
     w = (t >= t_roll) & (t <= t_roll + 5.0)
     # the app's verdict from the streamed taxels agrees with the pads' contact forces in the physics
-    assert _held_throughout(x[w]) == (min(np.array(held)[w]) > 0.3)
+    assert _held_throughout(x[w], 0.3) == (min(np.array(held)[w]) > 0.3)
