@@ -6,7 +6,8 @@ v = +y across it):
 
 * the *region* is the smallest rectangle around every manifold point of the body, loaded or not (a line for a
   cylinder lying on the pad, a rectangle for a face-on block, a point for a sphere): pybullet reports the region's
-  ends or corners, and points it adds inside do not change it;
+  ends or corners, and points it adds inside do not change it; the ends and corners it drops again while the
+  surface is still within the elastomer's reach are remembered (:class:`ContactMemory`);
 * the pressure over it is that of a rigid face pressed into an elastomer layer (Winkler: pressure = E/t ×
   indentation), the group's total normal force setting how deep it sinks, the points' gaps how it tilts (an end
   lifting off unloads smoothly). The rigid solver's split of the load among its points is indeterminate (it may put
@@ -147,6 +148,7 @@ class Contact:
     material: Material | None
     obj: Any  # the scene object (``objects.ObjectInstance``) or None for scenery
     gap_m: float = 0.0  # pybullet's contact distance: negative inside the pad, positive a point just off it
+    surface_m: np.ndarray | None = None  # the touching point on the object's surface (world)
 
     @property
     def slip_speed_m_s(self) -> float:
@@ -223,8 +225,80 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
         slip = (rel[0] - dn * n[0], rel[1] - dn * n[1], rel[2] - dn * n[2])
         info = world.body_info(other)
         out.append(Contact(np.array(pa), np.array((u, v)), np.array(n), float(cp[9]), np.array(fric),
-                           np.array(slip), other, olink, getattr(info, "material", None), info, float(cp[8])))
+                           np.array(slip), other, olink, getattr(info, "material", None), info, float(cp[8]),
+                           np.array(pb)))
     return out
+
+
+def _com_pose(client: int, body: int, link: int) -> tuple[Any, Any]:
+    if link < 0:
+        return p.getBasePositionAndOrientation(body, physicsClientId=client)
+    s = p.getLinkState(body, link, physicsClientId=client)
+    return s[0], s[1]
+
+
+@dataclass
+class ContactMemory:
+    """The surface points a body has touched a pad at, kept while they still lie within the pad's reach.
+
+    pybullet's persistent manifold is a sparse, history-dependent sample of a contact: on a cylinder lying across a
+    pad it holds the line's two ends, then drops one when the line tilts by a few mrad (a 0.2 mm gap over 12 mm),
+    and the region :func:`pressure_field` spreads the load over collapses from a line to a point (the taxels under
+    the line lose half their reading in one step; the same happens to a face-on block's corners). The elastomer,
+    millimetres deep under the load, still touches there. So each manifold point is remembered as a point of the
+    object's surface (in the touching link's frame) and moves with it; it stays part of the contact, unloaded (force
+    0, its gap measured from the object's current pose), while it is on the pad's face and closer to it than the
+    elastomer is thick. The Winkler tilt in :func:`pressure_field` then decides how much load it carries (an end
+    lifting off still unloads smoothly). A body that no longer loads the pad is forgotten."""
+
+    reach_m: float  # a surface point further from the face than this cannot touch the elastomer
+    face_half_m: tuple[float, float]  # half extents of the pad face along u and v
+    merge_m: float = 5e-4  # a manifold point this close to a remembered one replaces it
+    max_points: int = 8  # per body: the oldest go first
+    _points: dict[tuple[int, int], list[tuple[float, float, float]]] = field(default_factory=dict, repr=False)
+
+    def update(self, world: "World", body: int, link: int, live: list[Contact]) -> list[Contact]:
+        """``live`` (this step's :func:`pad_contacts` of the pad link) plus the remembered points still in reach."""
+        cl = world.client
+        bodies = {(c.body, c.link) for c in live}
+        for key in [k for k in self._points if k not in bodies]:
+            del self._points[key]
+        if not live:
+            return live
+        s = p.getLinkState(body, link, physicsClientId=cl)
+        r = p.getMatrixFromQuaternion(s[5])
+        ox, oy, oz = s[4]
+        face_x = sum(r[0] * (c.position_m[0] - ox) + r[3] * (c.position_m[1] - oy) + r[6] * (c.position_m[2] - oz)
+                     for c in live) / len(live)
+        out = list(live)
+        for key in bodies:
+            cs = [c for c in live if (c.body, c.link) == key]
+            pos, orn = _com_pose(cl, key[0], key[1])
+            inv_pos, inv_orn = p.invertTransform(pos, orn)
+            kept: list[tuple[float, float, float]] = []
+            taken = [(float(c.pad_uv_m[0]), float(c.pad_uv_m[1])) for c in cs]
+            for local in reversed(self._points.get(key, [])):  # newest first: it wins a merge
+                w = p.multiplyTransforms(pos, orn, local, (0, 0, 0, 1))[0]
+                dx, dy, dz = w[0] - ox, w[1] - oy, w[2] - oz
+                gap = r[0] * dx + r[3] * dy + r[6] * dz - face_x
+                u = r[2] * dx + r[5] * dy + r[8] * dz
+                v = r[1] * dx + r[4] * dy + r[7] * dz
+                # on the face (within merge_m: pybullet puts a line's end on the face's edge, give or take)
+                if gap > self.reach_m or abs(u) > self.face_half_m[0] + self.merge_m or \
+                        abs(v) > self.face_half_m[1] + self.merge_m:
+                    continue
+                if any(math.hypot(u - uv[0], v - uv[1]) < self.merge_m for uv in taken):
+                    continue  # pybullet reports this point itself, or another remembered one is here
+                taken.append((u, v))
+                kept.append(local)
+                zero = np.zeros(3)
+                out.append(Contact(np.array(w) - gap * np.array((r[0], r[3], r[6])), np.array((u, v)),
+                                   cs[0].normal, 0.0, zero, zero, key[0], key[1], cs[0].material, cs[0].obj,
+                                   float(gap), np.array(w)))
+            new = [tuple(p.multiplyTransforms(inv_pos, inv_orn, tuple(c.surface_m), (0, 0, 0, 1))[0])
+                   for c in cs if c.surface_m is not None]
+            self._points[key] = (kept[::-1] + new)[-self.max_points:]  # type: ignore[misc]
+        return out
 
 
 _SQRT2, _SQRT_2PI = math.sqrt(2), math.sqrt(2 * math.pi)

@@ -196,12 +196,15 @@ class PadModel:
     _cache_step: int = field(default=-1, repr=False)
     _cache: list[Contact] = field(default_factory=list, repr=False)
     _forces: np.ndarray | None = field(default=None, repr=False)  # taxel forces of _cache
+    memory: contact.ContactMemory | None = field(default=None, repr=False)  # see ContactMemory; box faces only
 
     def contacts(self) -> list[Contact]:
         """Contact points on this pad after the last physics step (cached per step)."""
         w = self.gripper.world
         if self._cache_step != w.steps:
             self._cache = contact.pad_contacts(w, self.gripper.body, self.link_index)
+            if self.memory is not None:
+                self._cache = self.memory.update(w, self.gripper.body, self.link_index, self._cache)
             self._cache_step = w.steps
             self._forces = None
         return self._cache
@@ -271,7 +274,12 @@ class GripperModel:
             geom = PadGeometry.from_table(pname, t)
             if geom.link not in links:
                 raise ValueError(f"gripper {name}: pad {pname} is on link {geom.link!r}, not in {self.spec['urdf']}")
-            self.pads[pname] = PadModel(pname, geom, self, links[geom.link])
+            pad = PadModel(pname, geom, self, links[geom.link])
+            shape = p.getCollisionShapeData(self.body, pad.link_index, physicsClientId=self.world.client)
+            if shape and shape[0][2] == p.GEOM_BOX:  # a box face: dims (normal, v, u)
+                dims = shape[0][3]
+                pad.memory = contact.ContactMemory(geom.elastomer_thickness_m, (dims[2] / 2, dims[1] / 2))
+            self.pads[pname] = pad
         self._attach: int | None = None
 
     def _couple(self, aname: str, joints: list[Joint]) -> None:
