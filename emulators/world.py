@@ -24,6 +24,12 @@ ASSETS = Path(__file__).parent / "assets"
 # slip direction, which Bullet takes as the first). cone_friction=True is exact Coulomb.
 SOLVER_ITERATIONS = 50
 CONE_FRICTION = False
+# Measured and left at Bullet's defaults (issue 3): contactProcessingThreshold 0 (no solver rows for manifold points
+# still apart) makes the squeeze's stepSimulation ~5 % cheaper (0.75-1.26 per object state) and keeps its results
+# within what 50 → 100 iterations move them, but those speculative rows keep a pad's load smooth along its line
+# contact and the force peak at arrival: the rolled-dummy taxel, tape-dispenser and Teensy impact tests fail without
+# them. contactBreakingThreshold (a process-wide Bullet global) 0.02 → 0.002 changes how many points a pad's manifold
+# keeps (1 → 3 on juice_bottle_a), so the taxel images. warmStartingFactor does not reach multibody contacts here.
 
 
 class World:
