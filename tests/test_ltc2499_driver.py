@@ -12,6 +12,7 @@ import pytest
 from touchstack.drivers.errors import DeviceTimeout
 from touchstack.drivers.ltc2499.driver import Ltc2499Hsc, Ltc2499Options
 from touchstack.drivers.registry import device_types
+from touchstack.emulators.device import TransactionNack
 from touchstack.emulators.rig import Rig
 
 BUBBLE_AREA_M2 = 42.4e-6
@@ -105,16 +106,31 @@ def test_wrong_address_times_out_with_a_clear_error(rig: Rig) -> None:
             pass
 
 
-def test_emulator_pipeline_and_nack(rig: Rig) -> None:
-    emu: Any = rig.emulator("adc")
-    t = rig.time_s
-    # while converting the chip NACKs; the result read belongs to the previous selection
-    n0 = emu.counts["nacks"]
+def test_emulator_pipeline(rig: Rig) -> None:
+    # the result read belongs to the previous selection: the driver reads each channel's conversion after selecting
+    # the next (whether it meets the chip still converting, and retries on the NACK, depends on how late the host
+    # is: CI under load saw none; the emulator's NACK is asserted in device time below)
     with Ltc2499Hsc(rig.port("adc"), Ltc2499Options(channels=(14, 0), speed=2)) as adc:
         f = adc.read_frame()
         assert f.volts[0] == pytest.approx(0.0, abs=1e-3)  # input 14 is unconnected: COM, 0 V at the ADC
         assert f.volts[1] == pytest.approx(2.5, abs=0.02)
-    assert emu.counts["nacks"] > n0 and rig.time_s > t
+
+
+def test_the_chip_nacks_while_converting() -> None:
+    spec = {"name": "adc-nack", "physics_hz": 1000, "scene": {"gripper": "soft_gripper"},
+            "devices": {"adc": {"emulator": "ltc2499-hsc"}}}
+    with Rig(spec, seed=3, manual=True) as r:
+        r.advance(0.01)
+        emu: Any = r.emulator("adc")
+        t = max(r.time_s, emu.conv_end_s)  # the power-on conversion done
+        emu.on_i2c(emu.address, b"", 4, t)  # a read: its STOP starts the next conversion
+        conv_s = emu.conv_end_s - t
+        assert 0.05 < conv_s < 0.2  # one conversion at the selected rate
+        with pytest.raises(TransactionNack):
+            emu.on_i2c(emu.address, b"", 4, t + conv_s / 2)
+        assert emu.counts["nacks"] == 1
+        assert len(emu.on_i2c(emu.address, b"", 4, t + conv_s)) == 4  # done: it ACKs and returns the result
+        assert emu.counts["conversions"] >= 1
 
 
 def test_over_range_code_reads_nan_and_is_counted() -> None:
