@@ -11,20 +11,12 @@ import numpy as np
 from touchstack.apps.liquid import roll_points
 from touchstack.emulators.rig import Rig
 
+from liquid_rig import grasp_and_lift
+
 
 def test_a_rolled_dummys_line_contact_does_not_collapse_with_the_manifold(tmp_path: Path) -> None:
     with Rig("liquid-teensy", seed=0, manual=True, device_dir=tmp_path / "dev") as rig:
-        rig.advance(0.05)
-        rig.scene_command("place", object="dummy", state=None, instance=0, yaw_rad=0.0)
-        emu = rig.emulator("gripper")
-        for line in ("ILIM 600", "FLIM 30", "VLIM 50", "POS 100"):
-            emu.on_bytes((line + "\n").encode(), rig.time_s)
-        rig.advance(1.5)
-        for line in ("VLIM 10", "FLIM 20", "FORCE 20"):
-            emu.on_bytes((line + "\n").encode(), rig.time_s)
-        rig.advance(2.37)
-        rig.scene_command("lift", height_m=0.08, duration_s=1.0)
-        rig.advance(1.5)
+        grasp_and_lift(rig, "dummy", grip_s=2.37)
         rig.scene_command("wrist_trajectory", points=roll_points(2.6))
         pads = [rig.scene.gripper.pads[n] for n in ("left", "right")]
         sums, region = [], []

@@ -17,6 +17,8 @@ from touchstack.emulators import objects as O
 from touchstack.emulators.rig import Rig
 from touchstack.emulators.world import World
 
+from liquid_rig import grasp_and_lift
+
 PROBE_N = 20.0
 PAD_FRICTION = tomllib.loads((Path(O.__file__).parent / "assets/grippers/teensy.toml").read_text())["build"]["friction"]
 
@@ -55,17 +57,7 @@ def _relative_angle_deg(q0: tuple[float, ...], q1: tuple[float, ...]) -> float:
 
 def test_rolled_tape_dispenser_slips_and_the_app_sees_whether_it_stayed_held(tmp_path: Path) -> None:
     with Rig("liquid-teensy", seed=0, manual=True, device_dir=tmp_path / "dev") as rig:
-        rig.advance(0.05)
-        rig.scene_command("place", object="tape_dispenser", state=None, instance=0, yaw_rad=1.0)
-        emu = rig.emulator("gripper")
-        for line in ("ILIM 600", "FLIM 30", "VLIM 50", "POS 100"):
-            emu.on_bytes((line + "\n").encode(), rig.time_s)
-        rig.advance(1.5)
-        for line in ("VLIM 10", "FLIM 20", "FORCE 20"):  # the switching grasp's slow approach, then its probe
-            emu.on_bytes((line + "\n").encode(), rig.time_s)
-        rig.advance(9.5)
-        rig.scene_command("lift", height_m=0.08, duration_s=1.0)
-        rig.advance(1.5)
+        emu = grasp_and_lift(rig, "tape_dispenser", grip_s=9.5, yaw_rad=1.0)
         sc = rig.scene
         cl = rig.world.client
         pads = sc.gripper.pads

@@ -14,20 +14,12 @@ from touchstack.apps.liquid import roll_points
 from touchstack.emulators.rig import Rig
 from touchstack.perception.container import highpass_feature
 
+from liquid_rig import grasp_and_lift
+
 
 def test_rolled_dummy_taxels_follow_the_pad_force(tmp_path: Path) -> None:
     with Rig("liquid-teensy", seed=0, manual=True, device_dir=tmp_path / "dev") as rig:
-        rig.advance(0.05)
-        rig.scene_command("place", object="dummy", state=None, instance=0, yaw_rad=0.0)
-        emu = rig.emulator("gripper")
-        for line in ("ILIM 600", "FLIM 30", "VLIM 50", "POS 100"):
-            emu.on_bytes((line + "\n").encode(), rig.time_s)
-        rig.advance(1.5)
-        for line in ("VLIM 10", "FLIM 20", "FORCE 20"):  # the switching grasp's approach, then its probe
-            emu.on_bytes((line + "\n").encode(), rig.time_s)
-        rig.advance(3.0)
-        rig.scene_command("lift", height_m=0.08, duration_s=1.0)
-        rig.advance(1.5)
+        emu = grasp_and_lift(rig, "dummy", grip_s=3.0)
         pts = roll_points(2.0)  # the app's roll
         rig.scene_command("wrist_trajectory", points=pts)
         t_roll = rig.time_s
