@@ -188,6 +188,13 @@ def _vel_at(kin: tuple[Any, Any, Any], pt: tuple[float, float, float]) -> tuple[
     return vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx
 
 
+def _pad_coords(r: Any, o: Any, pt: Any) -> tuple[float, float, float]:
+    """(x, u, v) of the world point ``pt`` in a pad frame with origin ``o`` and row-major rotation ``r`` (its axes
+    are the columns): x along the face normal, u along the finger (pad z), v across it (pad y)."""
+    dx, dy, dz = pt[0] - o[0], pt[1] - o[1], pt[2] - o[2]
+    return (r[0] * dx + r[3] * dy + r[6] * dz, r[2] * dx + r[5] * dy + r[8] * dz, r[1] * dx + r[4] * dy + r[7] * dz)
+
+
 def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
     """All contact points of the pad link ``(body, link)`` after the last physics step.
 
@@ -204,16 +211,13 @@ def pad_contacts(world: "World", body: int, link: int) -> list[Contact]:
         return []
     s = p.getLinkState(body, link, computeLinkVelocity=1, physicsClientId=cl)
     r = p.getMatrixFromQuaternion(s[5])  # row-major 3x3; pad axes are its columns
-    ox, oy, oz = s[4]
     pad_kin = (s[0], s[6], s[7])
     kins: dict[tuple[int, int], tuple[Any, Any, Any]] = {}
     out: list[Contact] = []
     for cp in pts:
         other, olink = int(cp[2]), int(cp[4])
         pa, pb, n = cp[5], cp[6], cp[7]  # n: on B (the object), pointing B → A: into the pad
-        dx, dy, dz = pa[0] - ox, pa[1] - oy, pa[2] - oz
-        u = r[2] * dx + r[5] * dy + r[8] * dz  # pad z: along the finger
-        v = r[1] * dx + r[4] * dy + r[7] * dz  # pad y: across it
+        _, u, v = _pad_coords(r, s[4], pa)
         l1, d1, l2, d2 = cp[10], cp[11], cp[12], cp[13]
         fric = (-(l1 * d1[0] + l2 * d2[0]), -(l1 * d1[1] + l2 * d2[1]), -(l1 * d1[2] + l2 * d2[2]))
         key = (other, olink)
@@ -267,9 +271,9 @@ class ContactMemory:
             return live
         s = p.getLinkState(body, link, physicsClientId=cl)
         r = p.getMatrixFromQuaternion(s[5])
-        ox, oy, oz = s[4]
-        face_x = sum(r[0] * (c.position_m[0] - ox) + r[3] * (c.position_m[1] - oy) + r[6] * (c.position_m[2] - oz)
-                     for c in live) / len(live)
+        normal = np.array((r[0], r[3], r[6]))  # the pad's x axis, world
+        face_x = sum(_pad_coords(r, s[4], c.position_m)[0] for c in live) / len(live)  # live points lie on the face
+        zero = np.zeros(3)
         out = list(live)
         for key in bodies:
             cs = [c for c in live if (c.body, c.link) == key]
@@ -279,10 +283,8 @@ class ContactMemory:
             taken = [(float(c.pad_uv_m[0]), float(c.pad_uv_m[1])) for c in cs]
             for local in reversed(self._points.get(key, [])):  # newest first: it wins a merge
                 w = p.multiplyTransforms(pos, orn, local, (0, 0, 0, 1))[0]
-                dx, dy, dz = w[0] - ox, w[1] - oy, w[2] - oz
-                gap = r[0] * dx + r[3] * dy + r[6] * dz - face_x
-                u = r[2] * dx + r[5] * dy + r[8] * dz
-                v = r[1] * dx + r[4] * dy + r[7] * dz
+                x, u, v = _pad_coords(r, s[4], w)
+                gap = x - face_x
                 # on the face (within merge_m: pybullet puts a line's end on the face's edge, give or take)
                 if gap > self.reach_m or abs(u) > self.face_half_m[0] + self.merge_m or \
                         abs(v) > self.face_half_m[1] + self.merge_m:
@@ -291,8 +293,7 @@ class ContactMemory:
                     continue  # pybullet reports this point itself, or another remembered one is here
                 taken.append((u, v))
                 kept.append(local)
-                zero = np.zeros(3)
-                out.append(Contact(np.array(w) - gap * np.array((r[0], r[3], r[6])), np.array((u, v)),
+                out.append(Contact(np.array(w) - gap * normal, np.array((u, v)),
                                    cs[0].normal, 0.0, zero, zero, key[0], key[1], cs[0].material, cs[0].obj,
                                    float(gap), np.array(w)))
             new = [tuple(p.multiplyTransforms(inv_pos, inv_orn, tuple(c.surface_m), (0, 0, 0, 1))[0])
