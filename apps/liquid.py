@@ -44,9 +44,10 @@ LIFT_M = 0.08
 def roll_points(roll_s: float, dt_s: float = 0.01) -> list[list[float]]:
     """Wrist set points [[t_s, angle_rad], ...]: ``ROLL`` (0.6 Hz about the hand's neutral angle) for ``roll_s``.
 
-    A roll faded in and out about the wrist's angle after the lift was tried (it removes the start's jerk): in the
-    bus-driven app it made the rigid dummy's load step between taxels early in the roll (σ 0.24-0.37 N in 7 trials,
-    against 0.05-0.06 N with this roll, and 0.065 ± 0.043 N over the full run's 20)."""
+    A roll faded in and out from rest (it removes the start's jerk) was tried twice. The first time, the rigid
+    dummy's load stepped between taxels (σ 0.24-0.37 N); the cause was the contact region collapsing with
+    pybullet's manifold, since fixed by ``contact.ContactMemory``. After that fix, the faded roll left the app's
+    dummy σ where this roll puts it (0.062-0.081 N against 0.059-0.075 N)."""
     return [[float(t), ROLL.angle_rad(float(t))] for t in np.arange(0.0, roll_s + dt_s / 2, dt_s)]
 
 
