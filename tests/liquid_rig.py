@@ -1,5 +1,5 @@
 """Test helper: seed 000 §III's grasp and lift on the ``liquid-teensy`` rig in lockstep, by the Teensy's wire
-commands (the liquid tests then roll the wrist and look at the pads)."""
+commands (the liquid tests then roll the wrist and look at the pads; so does benchmarks/bench_liquid_sigma.py)."""
 
 from __future__ import annotations
 
@@ -8,11 +8,13 @@ from typing import Any
 from touchstack.emulators.rig import Rig
 
 
-def grasp_and_lift(rig: Rig, obj: str, *, grip_s: float, yaw_rad: float = 0.0) -> Any:
-    """Place ``obj`` (stateless), open, close with the switching grasp's slow approach and then its 20 N probe held
-    for ``grip_s``, lift 8 cm over 1 s and wait 1.5 s. Returns the gripper's emulator."""
+def grasp_and_lift(rig: Rig, obj: str, *, grip_s: float, yaw_rad: float = 0.0, state: str | None = None,
+                   instance: int = 0) -> Any:
+    """Place ``obj`` (instance ``instance``, in ``state`` for a container, None for a stateless object), open, close
+    with the switching grasp's slow approach and then its 20 N probe held for ``grip_s``, lift 8 cm over 1 s and wait
+    1.5 s. Returns the gripper's emulator."""
     rig.advance(0.05)
-    rig.scene_command("place", object=obj, state=None, instance=0, yaw_rad=yaw_rad)
+    rig.scene_command("place", object=obj, state=state, instance=instance, yaw_rad=yaw_rad)
     emu = rig.emulator("gripper")
     for line in ("ILIM 600", "FLIM 30", "VLIM 50", "POS 100"):
         emu.on_bytes((line + "\n").encode(), rig.time_s)
