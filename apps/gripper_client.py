@@ -64,12 +64,18 @@ class Recording:
 
 class GripperClient:
     def __init__(self, session: zenoh.Session, rig: str, device: str, force: ForceSource,
-                 command_timeout_s: float = 5.0) -> None:
+                 command_timeout_s: float = 5.0, silence_s: float = 5.0,
+                 cancel: threading.Event | None = None) -> None:
+        """``silence_s``: how long the node may stay silent before a wait gives up on it (it streams at tens of
+        Hz, so seconds of silence mean it is gone); ``cancel``: once set, a wait in progress ends within 0.25 s
+        with KeyboardInterrupt (an app cancelling a background experiment)."""
         self.session = session
         self.rig = rig
         self.device = device
         self.force = force
         self.command_timeout_s = command_timeout_s
+        self.silence_s = silence_s
+        self.cancel = cancel
         self._lock = threading.Lock()
         self._cond = threading.Condition(self._lock)
         self.state: tuple[float, float, float, float] | None = None  # t, position, velocity, effort
@@ -151,21 +157,32 @@ class GripperClient:
             t, pos, vel, effort = self.state
             return GripperSample(t, pos, vel, self.forces, effort)
 
-    def wait_update(self, timeout_s: float = 5.0) -> GripperSample:
-        """Block until the next state or force message (wall timeout: the node may be gone)."""
+    def wait_update(self, timeout_s: float | None = None) -> GripperSample:
+        """Block until the next state or force message; TimeoutError after ``timeout_s`` (default ``silence_s``)
+        of wall time without one: the node may be gone."""
+        limit = self.silence_s if timeout_s is None else timeout_s
+        deadline = time.monotonic() + limit
         with self._cond:
-            if not self._cond.wait(timeout_s):
-                raise TimeoutError(f"no message from {self.rig}/{self.device} within {timeout_s} s "
-                                   "(is the device node running?)")
+            while True:
+                if self.cancel is not None and self.cancel.is_set():
+                    raise KeyboardInterrupt(f"{self.device}: cancelled while waiting for the node")
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    raise TimeoutError(f"no message from {self.rig}/{self.device} within {limit:g} s "
+                                       "(is the device node running?)")
+                if self._cond.wait(min(left, 0.25)):
+                    break
         s = self.sample()
         if s is None:
             return self.wait_update(timeout_s)
         return s
 
     def wait_until(self, predicate: Any, timeout_s: float = 30.0) -> GripperSample:
+        """Wait for a sample meeting ``predicate`` within ``timeout_s``; a node silent for ``silence_s`` ends the
+        wait sooner (TimeoutError), so a lab that died is not waited on for the whole ``timeout_s``."""
         deadline = time.monotonic() + timeout_s
         while True:
-            s = self.wait_update(max(0.1, deadline - time.monotonic()))
+            s = self.wait_update(min(self.silence_s, max(0.1, deadline - time.monotonic())))
             if predicate(s):
                 return s
             if time.monotonic() > deadline:

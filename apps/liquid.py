@@ -133,7 +133,7 @@ def liquid_experiment(profile: "GripperProfile", *, seed: int, trials_per_subjec
     with EmulatedLab(profile.liquid_rig, seed=seed, fast=fast, device_options=profile.options,
                      serve_only=list(profile.serve_only) if profile.serve_only else None) as lab:
         assert lab.session is not None
-        client = GripperClient(lab.session, lab.rig, profile.gripper, profile.force)
+        client = GripperClient(lab.session, lab.rig, profile.gripper, profile.force, cancel=stop)
         try:
             for k in range(sets):
                 first = 0 if k == 0 else int(np.random.default_rng(holdout_seed).integers(10_000, 1_000_000))
