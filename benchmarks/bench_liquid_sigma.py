@@ -13,6 +13,13 @@ speed). Instances 0..n-1, each placed at its own turn (``--yaws``).
 
 Lockstep: no bus, no wall-clock timing in the signal, so a run is deterministic; the app's trials over the bus differ
 from these by their command timing (its σ for the same subject spreads wider).
+
+A second table diagnoses the floor, on the pads' physical taxel forces (no sensor chain), each step: "solver" as the
+pads report them (pybullet's contact impulses); "balance" the same taxel shapes scaled so each pad carries what
+Newton's laws say it must: the two fingers together push with twice the drive's force (the Teensy plant's train),
+and the difference between them is the object's net force along the grip axis, dP/dt - m·g from its links' momenta
+(valid once it is lifted, the pads its only contacts); "drive only" leaves that difference out. Where "balance" is
+far below "solver", the solver's impulses, not the object's motion, make the floor.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pybullet as pb
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the liquid tests' grasp-and-lift
@@ -35,33 +43,73 @@ DEFAULT_SUBJECTS = ("dummy", "juice_bottle_a/full_closed", "juice_bottle_a/half_
                     "juice_bottle_a/empty_closed")
 ROLL_S = 5.0
 FRAME_S = 0.005  # the main job's 200 Hz taxel stream
+GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
 def trial(subject: str, yaw_rad: float, instance: int, slosh: bool) -> dict[str, Any]:
+    from touchstack.emulators import objects
+
+    obj, _, state = subject.partition("/")
+    with_mode = objects.slosh_mode
+    if not slosh:  # the baseline: the liquid's first sloshing mode removed, its mass kept on the bottle
+        objects.slosh_mode = lambda *a: (0.0, 0.0, 0.0)  # type: ignore[assignment]
+    try:
+        return _roll(obj, state, yaw_rad, instance, slosh)
+    finally:
+        objects.slosh_mode = with_mode
+
+
+def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool) -> dict[str, Any]:
     from liquid_rig import grasp_and_lift
 
     from touchstack.apps.liquid import roll_points
-    from touchstack.emulators import objects
     from touchstack.emulators.rig import Rig
     from touchstack.perception.container import highpass_feature
 
-    obj, _, state = subject.partition("/")
-    if not slosh:  # the baseline: the liquid's first sloshing mode removed, its mass kept on the bottle
-        objects.slosh_mode = lambda *a: (0.0, 0.0, 0.0)  # type: ignore[assignment]
+    subject = f"{obj}/{state}" if state else obj
     with tempfile.TemporaryDirectory() as tmp, Rig("liquid-teensy", seed=0, manual=True,
                                                    device_dir=Path(tmp) / "dev") as rig:
         emu = grasp_and_lift(rig, obj, grip_s=3.0, yaw_rad=yaw_rad, state=state or None, instance=instance)
+        body, cl, plant = rig.scene.object.body, rig.world.client, emu.fw.plant
         mass = float(rig.scene.object.mass_kg)
+        links = list(range(pb.getNumJoints(body, physicsClientId=cl)))
+        link_kg = np.array([pb.getDynamicsInfo(body, i, physicsClientId=cl)[0] for i in [-1, *links]])
+        pads = [rig.scene.gripper.pads[n] for n in ("left", "right")]
+
+        def momentum() -> np.ndarray:
+            v = [pb.getBaseVelocity(body, physicsClientId=cl)[0]]
+            v += [st[6] for st in pb.getLinkStates(body, links, computeLinkVelocity=1, physicsClientId=cl)]
+            return np.asarray(link_kg @ np.asarray(v))
+
         rig.scene_command("wrist_trajectory", points=roll_points(ROLL_S))
-        t, frames = [], []
-        for _ in range(int(round(ROLL_S / FRAME_S))):
-            rig.advance(FRAME_S)
+        t, frames, solver, balance, drive = [], [], [], [], []
+        p0 = momentum()
+        steps = int(round(FRAME_S / rig.world.dt_s))
+        for k in range(int(round(ROLL_S / rig.world.dt_s))):
+            rig.advance(rig.world.dt_s)
+            p1 = momentum()
+            if (k + 1) % steps:
+                p0 = p1
+                continue
             t.append(rig.time_s)
             frames.append(np.asarray(emu.fw.sample().taxels_mn, dtype=float) / 1000.0)
-    ta, fa = np.array(t), np.array(frames)
+            u = pads[1].pose()[0] - pads[0].pose()[0]  # grip axis, left pad towards right
+            net = float(((p1 - p0) / rig.world.dt_s - mass * GRAVITY) @ (u / np.linalg.norm(u)))
+            p0 = p1
+            squeeze = -plant.k_n_m * (plant.rotor_m - plant.jaw.position)  # each finger's push from the drive
+            tax = [pd.taxel_forces_n() for pd in pads]
+            unit = [f / max(pd.normal_force_n(), 1e-9) for f, pd in zip(tax, pads)]  # taxel shape per newton
+            solver.append(np.concatenate(tax))
+            balance.append(np.concatenate([unit[0] * (squeeze + net / 2), unit[1] * (squeeze - net / 2)]))
+            drive.append(np.concatenate([unit[0] * squeeze, unit[1] * squeeze]))
+    ta = np.array(t)
     late = ta - ta[0] > 0.3
+    sig = {name: highpass_feature(ta[late], np.array(x)[late])[1]
+           for name, x in (("solver", solver), ("balance", balance), ("drive", drive))}
+    fa = np.array(frames)
     return {"subject": subject, "yaw_rad": yaw_rad, "instance": instance, "slosh": slosh, "mass_kg": mass,
             "sigma_n": highpass_feature(ta, fa)[1], "sigma_after_start_n": highpass_feature(ta[late], fa[late])[1],
+            "physical_sigma_after_start_n": sig,
             "held": bool(fa[:, :7].sum(axis=1).min() > 0.3 and fa[:, 7:].sum(axis=1).min() > 0.3)}
 
 
@@ -79,7 +127,7 @@ def main() -> int:
     a = ap.parse_args()
     cases = [(s, y, i, slosh) for s in a.subjects for i, y in enumerate(a.yaws) for slosh in (True, False)]
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=a.jobs) as pool:  # a fresh process per trial: the baseline's patch
+    with ProcessPoolExecutor(max_workers=a.jobs) as pool:
         rows = list(tqdm(pool.map(_run, cases), total=len(cases), unit="trial", desc="liquid sigma"))
     wall = time.perf_counter() - t0
     if a.json:
@@ -98,6 +146,15 @@ def main() -> int:
               f"{m_off:7.3f} ± {np.std([r['sigma_n'] for r in off]):.3f} {m_on / m_off:6.2f} "
               f"{late[0]:13.3f} / {late[1]:.3f}" + (f"  ({dropped} not held)" if dropped else ""))
     print("ratio: sigma with the sloshing mode over sigma with it removed (the baseline), same instances and turns")
+    print("\nthe floor, on the pads' physical taxel forces after 0.3 s (mean over instances; slosh on / removed):")
+    print(f"{'subject':30s} {'solver':>15s} {'balance':>15s} {'drive only':>15s}")
+    for s in a.subjects:
+        cols = []
+        for name in ("solver", "balance", "drive"):
+            on, off = (np.mean([r["physical_sigma_after_start_n"][name] for r in rows
+                                if r["subject"] == s and r["slosh"] is flag]) for flag in (True, False))
+            cols.append(f"{on:.3f} / {off:.3f}")
+        print(f"{s:30s} " + " ".join(f"{c:>15s}" for c in cols))
     return 0
 
 
