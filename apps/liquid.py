@@ -41,14 +41,15 @@ ROLL = WristRoll(frequency_hz=0.6, amplitude_rad=0.6)
 LIFT_M = 0.08
 
 
-def roll_points(roll_s: float, dt_s: float = 0.01) -> list[list[float]]:
-    """Wrist set points [[t_s, angle_rad], ...]: ``ROLL`` (0.6 Hz about the hand's neutral angle) for ``roll_s``.
+def roll_points(roll_s: float, dt_s: float = 0.01, roll: WristRoll = ROLL) -> list[list[float]]:
+    """Wrist set points [[t_s, angle_rad], ...]: ``roll`` (the app's ``ROLL``: 0.6 Hz about the hand's neutral angle)
+    for ``roll_s``.
 
     A roll faded in and out from rest (it removes the start's jerk) was tried twice. The first time, the rigid
     dummy's load stepped between taxels (σ 0.24-0.37 N); the cause was the contact region collapsing with
     pybullet's manifold, since fixed by ``contact.ContactMemory``. After that fix, the faded roll left the app's
     dummy σ where this roll puts it (0.062-0.081 N against 0.059-0.075 N)."""
-    return [[float(t), ROLL.angle_rad(float(t))] for t in np.arange(0.0, roll_s + dt_s / 2, dt_s)]
+    return [[float(t), roll.angle_rad(float(t))] for t in np.arange(0.0, roll_s + dt_s / 2, dt_s)]
 
 
 @dataclass

@@ -9,7 +9,11 @@ Per trial: the Teensy's wire commands grasp (the switching grasp's slow approach
 frames over the roll (``perception.container.highpass_feature``), also after its first 0.3 s (the roll starts at
 speed). Instances 0..n-1, each placed at its own turn (``--yaws``).
 
-    python benchmarks/bench_liquid_sigma.py [--subjects OBJ[/STATE] ...] [--yaws 0 1.3 2.6 4.0] [--json]
+    python benchmarks/bench_liquid_sigma.py [--subjects OBJ[/STATE] ...] [--yaws 0 1.3 2.6 4.0]
+                                            [--roll sine|back_and_forth] [--json]
+
+``--roll back_and_forth``: the app's roll amplitude and rate, but at a constant rate reversing at the Panda joint 7's
+20 rad/s² (``control.grasp.WristRoll``) instead of the app's sinusoid.
 
 Lockstep: no bus, no wall-clock timing in the signal, so a run is deterministic; the app's trials over the bus differ
 from these by their command timing (its σ for the same subject spreads wider).
@@ -46,7 +50,7 @@ FRAME_S = 0.005  # the main job's 200 Hz taxel stream
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
-def trial(subject: str, yaw_rad: float, instance: int, slosh: bool) -> dict[str, Any]:
+def trial(subject: str, yaw_rad: float, instance: int, slosh: bool, profile: str = "sine") -> dict[str, Any]:
     from touchstack.emulators import objects
 
     obj, _, state = subject.partition("/")
@@ -54,15 +58,17 @@ def trial(subject: str, yaw_rad: float, instance: int, slosh: bool) -> dict[str,
     if not slosh:  # the baseline: the liquid's first sloshing mode removed, its mass kept on the bottle
         objects.slosh_mode = lambda *a: (0.0, 0.0, 0.0)  # type: ignore[assignment]
     try:
-        return _roll(obj, state, yaw_rad, instance, slosh)
+        return _roll(obj, state, yaw_rad, instance, slosh, profile)
     finally:
         objects.slosh_mode = with_mode
 
 
-def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool) -> dict[str, Any]:
+def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, profile: str) -> dict[str, Any]:
+    from dataclasses import replace
+
     from liquid_rig import grasp_and_lift
 
-    from touchstack.apps.liquid import roll_points
+    from touchstack.apps.liquid import ROLL, roll_points
     from touchstack.emulators.rig import Rig
     from touchstack.perception.container import highpass_feature
 
@@ -81,7 +87,7 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool) -> d
             v += [st[6] for st in pb.getLinkStates(body, links, computeLinkVelocity=1, physicsClientId=cl)]
             return np.asarray(link_kg @ np.asarray(v))
 
-        rig.scene_command("wrist_trajectory", points=roll_points(ROLL_S))
+        rig.scene_command("wrist_trajectory", points=roll_points(ROLL_S, roll=replace(ROLL, profile=profile)))
         t, frames, solver, balance, drive = [], [], [], [], []
         p0 = momentum()
         steps = int(round(FRAME_S / rig.world.dt_s))
@@ -113,7 +119,7 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool) -> d
             "held": bool(fa[:, :7].sum(axis=1).min() > 0.3 and fa[:, 7:].sum(axis=1).min() > 0.3)}
 
 
-def _run(args: tuple[str, float, int, bool]) -> dict[str, Any]:
+def _run(args: tuple[str, float, int, bool, str]) -> dict[str, Any]:
     return trial(*args)
 
 
@@ -122,10 +128,11 @@ def main() -> int:
     ap.add_argument("--subjects", nargs="+", default=list(DEFAULT_SUBJECTS), help="OBJECT or OBJECT/STATE")
     ap.add_argument("--yaws", nargs="+", type=float, default=[0.0, 1.3, 2.6, 4.0],
                     help="placement turns (rad), one instance each")
+    ap.add_argument("--roll", choices=("sine", "back_and_forth"), default="sine", help="the wrist's roll profile")
     ap.add_argument("--jobs", type=int, default=2, help="trials run in parallel (processes)")
     ap.add_argument("--json", action="store_true", help="print the trials as JSON")
     a = ap.parse_args()
-    cases = [(s, y, i, slosh) for s in a.subjects for i, y in enumerate(a.yaws) for slosh in (True, False)]
+    cases = [(s, y, i, slosh, a.roll) for s in a.subjects for i, y in enumerate(a.yaws) for slosh in (True, False)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.jobs) as pool:
         rows = list(tqdm(pool.map(_run, cases), total=len(cases), unit="trial", desc="liquid sigma"))
@@ -133,7 +140,8 @@ def main() -> int:
     if a.json:
         print(json.dumps({"trials": rows, "wall_s": wall}, indent=1))
         return 0
-    print(f"{len(rows)} lockstep trials in {wall:.0f} s wall; sigma in N, mean ± sd over {len(a.yaws)} instances")
+    print(f"{len(rows)} lockstep trials ({a.roll} roll) in {wall:.0f} s wall; sigma in N, mean ± sd over "
+          f"{len(a.yaws)} instances")
     print(f"{'subject':30s} {'kg':>6s} {'with slosh':>14s} {'slosh removed':>14s} {'ratio':>6s} "
           f"{'after 0.3 s: with / removed':>28s}")
     for s in a.subjects:

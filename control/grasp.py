@@ -94,11 +94,47 @@ class SwitchingGrasp:
 
 @dataclass(frozen=True)
 class WristRoll:
-    """Side-to-side roll of the wrist at ``frequency_hz`` (seed 000 §III: about 0.6 Hz) around ``centre_rad``."""
+    """Side-to-side roll of the wrist at ``frequency_hz`` (seed 000 §III: about 0.6 Hz) around ``centre_rad``.
+
+    ``profile`` "sine": a sinusoid. "back_and_forth": from one side to the other at a constant rate, reversing at
+    ``max_acceleration_rad_s2`` (what a joint commanded side to side does; the Panda's joint 7 allows 20 rad/s², its
+    jerk limit makes the corners 2 ms wide, not modelled): seed 000 sees "a spike ... whenever the direction of
+    rotation undergoes a change". Both pass the centre rising at t = start_s, at full rate."""
 
     frequency_hz: float = 0.6
     amplitude_rad: float = 0.8
     centre_rad: float = 0.0
+    profile: str = "sine"
+    max_acceleration_rad_s2: float = 20.0
+
+    def __post_init__(self) -> None:
+        if self.profile not in ("sine", "back_and_forth"):
+            raise ValueError(f"WristRoll profile must be 'sine' or 'back_and_forth', got {self.profile!r}")
+        if self.profile == "back_and_forth" and self._cruise_rad_s() is None:
+            need = 32.0 * self.amplitude_rad * self.frequency_hz ** 2
+            raise ValueError(f"a ±{self.amplitude_rad} rad roll at {self.frequency_hz} Hz needs at least {need:.1f} "
+                             f"rad/s² to reverse, got max_acceleration_rad_s2={self.max_acceleration_rad_s2}")
+
+    def _cruise_rad_s(self) -> float | None:
+        """Constant rate of the back-and-forth profile: each half period covers 2·amplitude, accelerating at the
+        limit over v/a at either end, so v·(T/2 - v/a) = 2·amplitude."""
+        a, half = self.max_acceleration_rad_s2, 0.5 / self.frequency_hz
+        disc = (a * half) ** 2 - 8.0 * a * self.amplitude_rad
+        return None if disc < 0.0 or a <= 0.0 else (a * half - math.sqrt(disc)) / 2.0
 
     def angle_rad(self, t_s: float, start_s: float = 0.0) -> float:
-        return self.centre_rad + self.amplitude_rad * math.sin(2.0 * math.pi * self.frequency_hz * (t_s - start_s))
+        if self.profile == "sine":
+            return self.centre_rad + self.amplitude_rad * math.sin(2.0 * math.pi * self.frequency_hz * (t_s - start_s))
+        v, a, half = self._cruise_rad_s() or 0.0, self.max_acceleration_rad_s2, 0.5 / self.frequency_hz
+        # phase within a full period, 0 at the start of a rising half (at -amplitude); the centre is a quarter on
+        ph = (t_s - start_s + half / 2.0) % (2.0 * half)
+        sign = 1.0 if ph < half else -1.0
+        tau = ph if ph < half else ph - half
+        ramp = v / a
+        if tau < ramp:
+            rel = 0.5 * a * tau * tau
+        elif tau < half - ramp:
+            rel = 0.5 * a * ramp * ramp + v * (tau - ramp)
+        else:
+            rel = 2.0 * self.amplitude_rad - 0.5 * a * (half - tau) ** 2
+        return self.centre_rad + sign * (rel - self.amplitude_rad)

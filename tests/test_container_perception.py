@@ -73,6 +73,21 @@ def test_wrist_roll_frequency() -> None:
     assert roll.angle_rad(1 / 2.4) == pytest.approx(0.5)
 
 
+def test_back_and_forth_roll_cruises_and_reverses_at_its_acceleration_limit() -> None:
+    roll = WristRoll(frequency_hz=0.6, amplitude_rad=0.6, profile="back_and_forth", max_acceleration_rad_s2=20.0)
+    t = np.arange(0.0, 5.0, 1e-4)
+    q = np.array([roll.angle_rad(x) for x in t])
+    qd, qdd = np.gradient(q, t), np.gradient(np.gradient(q, t), t)
+    assert q[0] == pytest.approx(0.0)
+    assert q.max() == pytest.approx(0.6, abs=1e-6) and q.min() == pytest.approx(-0.6, abs=1e-6)
+    assert np.abs(qdd[5:-5]).max() < 20.0 * 1.01  # reversals at the limit, never above
+    assert roll.angle_rad(1 / 0.6 + 0.3) == pytest.approx(roll.angle_rad(0.3))  # periodic at 0.6 Hz
+    cruise = np.abs(qd)[(np.abs(q) < 0.3)]
+    assert cruise.max() - cruise.min() < 1e-6  # a constant rate through the middle
+    with pytest.raises(ValueError, match="needs at least"):
+        WristRoll(frequency_hz=0.6, amplitude_rad=0.6, profile="back_and_forth", max_acceleration_rad_s2=5.0)
+
+
 def test_highpass_removes_slow_motion_keeps_spikes() -> None:
     fs = 100.0
     t = np.arange(0, 10, 1 / fs)
