@@ -541,6 +541,12 @@ class Rig:
                     elif ahead < -0.25:  # fell behind (a slow step): carry on from here instead of bursting
                         self._wall0 = time.perf_counter() - sim / self.speed
                         self._lagged_s += -ahead
+                else:
+                    # as fast as it can: hand the GIL over once a step. Without it a thread of the same process
+                    # (the driver of an in-process rig, its I/O loop) gets it back only after the 5 ms switch
+                    # interval, once per blocking call: `touchstack run tactile-test` took 30-60 s or more to
+                    # import pyserial while the rig ran, and its STREAM replies timed out
+                    time.sleep(0)
         except BaseException as e:
             log.exception("physics thread failed; the rig stops")
             self.error = e

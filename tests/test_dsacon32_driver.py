@@ -206,6 +206,8 @@ def test_single_frame_and_the_old_firmware_quirk(tmp_path: Path) -> None:
 
 def test_sensitivity_and_threshold_volatile_and_persistent(tmp_path: Path) -> None:
     with dsa_rig(tmp_path, start=False, speed=None) as (rig, dev, emu):
+        # the boot wait's probes may time out while the controller boots (how many depends on the host's pace)
+        timeouts_at_start = dev.health.snapshot()["timeouts"]
         s = dev.get_sensitivity(0)
         assert s.user_adjustable and s.current == pytest.approx(0.5) and s.factory == pytest.approx(0.5)
         dev.set_sensitivity(0.8, matrix=2)
@@ -216,7 +218,7 @@ def test_sensitivity_and_threshold_volatile_and_persistent(tmp_path: Path) -> No
         dev.set_threshold(250, matrix=1)
         assert dev.get_threshold(1) == 250
         dev.set_threshold(400, matrix=0, persistent=True)
-        assert dev.health.snapshot()["timeouts"] == 0
+        assert dev.health.snapshot()["timeouts"] == timeouts_at_start  # the unanswered writes waited for nothing
         # a power cycle: persistent values stay, volatile ones go
         dev.close()
         rig.faults.unplug("dsa")
