@@ -545,8 +545,9 @@ class Rig:
                     # as fast as it can: hand the GIL over once a step. Without it a thread of the same process
                     # (the driver of an in-process rig, its I/O loop) gets it back only after the 5 ms switch
                     # interval, once per blocking call: `touchstack run tactile-test` took 30-60 s or more to
-                    # import pyserial while the rig ran, and its STREAM replies timed out
-                    time.sleep(0)
+                    # import pyserial while the rig ran, and its STREAM replies timed out. sched_yield releases
+                    # the GIL for a bare syscall; time.sleep(0) costs ~100 µs a step here (the timer's slack)
+                    os.sched_yield()
         except BaseException as e:
             log.exception("physics thread failed; the rig stops")
             self.error = e
