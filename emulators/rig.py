@@ -26,6 +26,7 @@ import importlib
 import json
 import logging
 import os
+import sys
 import threading
 import time
 from collections import deque
@@ -50,6 +51,7 @@ from .wire import CanWire, StreamWire
 from .world import World
 
 log = logging.getLogger(__name__)
+FAST_SWITCH_INTERVAL_S = 0.0002  # CPython's GIL switch interval while a rig runs as fast as it can (see Rig._run)
 T = TypeVar("T")
 
 
@@ -527,6 +529,14 @@ class Rig:
 
     # -- clock ----------------------------------------------------------------------------------------------
     def _run(self) -> None:
+        # As fast as it can, the physics thread never blocks, so a thread of the same process (the driver of an
+        # in-process rig, the I/O loop) would get the GIL back only after CPython's 5 ms switch interval, once per
+        # blocking call: `touchstack run tactile-test` took 10-67 s (pyserial's import) and its STREAM replies
+        # timed out. A short interval hands it over within 0.2 ms (a yield every step instead cost ~100 µs with
+        # time.sleep(0); os.sched_yield gave the core away to other processes: fewer frames in the BioTac e2e test).
+        switch_s = sys.getswitchinterval()
+        if self.speed is None:
+            sys.setswitchinterval(min(switch_s, FAST_SWITCH_INTERVAL_S))
         try:
             while not self._stop.is_set():
                 with self._lock:
@@ -541,17 +551,12 @@ class Rig:
                     elif ahead < -0.25:  # fell behind (a slow step): carry on from here instead of bursting
                         self._wall0 = time.perf_counter() - sim / self.speed
                         self._lagged_s += -ahead
-                else:
-                    # as fast as it can: hand the GIL over once a step. Without it a thread of the same process
-                    # (the driver of an in-process rig, its I/O loop) gets it back only after the 5 ms switch
-                    # interval, once per blocking call: `touchstack run tactile-test` took 30-60 s or more to
-                    # import pyserial while the rig ran, and its STREAM replies timed out. sched_yield releases
-                    # the GIL for a bare syscall; time.sleep(0) costs ~100 µs a step here (the timer's slack)
-                    os.sched_yield()
         except BaseException as e:
             log.exception("physics thread failed; the rig stops")
             self.error = e
             self._stop.set()
+        finally:
+            sys.setswitchinterval(switch_s)
 
     _lagged_s = 0.0
 
