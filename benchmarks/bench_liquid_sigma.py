@@ -13,7 +13,7 @@ speed). Instances 0..n-1, each placed at its own turn (``--yaws``).
                                             [--roll sine|back_and_forth] [--json]
 
 ``--roll back_and_forth``: the app's roll amplitude and rate, but at a constant rate reversing at the Panda joint 7's
-20 rad/s² (``control.grasp.WristRoll``) instead of the app's sinusoid.
+20 rad/s² (``control.grasp.WristRoll``, the limit from ``scene.ArmModel``) instead of the app's sinusoid.
 
 Lockstep: no bus, no wall-clock timing in the signal, so a run is deterministic; the app's trials over the bus differ
 from these by their command timing (its σ for the same subject spreads wider).
@@ -47,7 +47,6 @@ DEFAULT_SUBJECTS = ("dummy", "juice_bottle_a/full_closed", "juice_bottle_a/half_
                     "juice_bottle_a/empty_closed")
 ROLL_S = 5.0
 FRAME_S = 0.005  # the main job's 200 Hz taxel stream
-GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
 def trial(subject: str, yaw_rad: float, instance: int, slosh: bool, profile: str = "sine") -> dict[str, Any]:
@@ -68,7 +67,10 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, prof
 
     from liquid_rig import grasp_and_lift
 
-    from touchstack.apps.liquid import ROLL, roll_points
+    from touchstack.apps.grasp_trial import TrialConfig
+    from touchstack.apps.liquid import ROLL, _held_throughout, roll_points
+    from touchstack.emulators.objects import G_M_S2
+    from touchstack.emulators.scene import ArmModel
     from touchstack.emulators.rig import Rig
     from touchstack.perception.container import highpass_feature
 
@@ -87,8 +89,10 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, prof
             v += [st[6] for st in pb.getLinkStates(body, links, computeLinkVelocity=1, physicsClientId=cl)]
             return np.asarray(link_kg @ np.asarray(v))
 
-        rig.scene_command("wrist_trajectory", points=roll_points(ROLL_S, roll=replace(ROLL, profile=profile)))
+        roll = replace(ROLL, profile=profile, max_acceleration_rad_s2=ArmModel.MAX_ACCELERATION_RAD_S2[6])
+        rig.scene_command("wrist_trajectory", points=roll_points(ROLL_S, roll=roll))
         t, frames, solver, balance, drive = [], [], [], [], []
+        gravity = np.array([0.0, 0.0, -G_M_S2])
         p0 = momentum()
         steps = int(round(FRAME_S / rig.world.dt_s))
         for k in range(int(round(ROLL_S / rig.world.dt_s))):
@@ -100,7 +104,7 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, prof
             t.append(rig.time_s)
             frames.append(np.asarray(emu.fw.sample().taxels_mn, dtype=float) / 1000.0)
             u = pads[1].pose()[0] - pads[0].pose()[0]  # grip axis, left pad towards right
-            net = float(((p1 - p0) / rig.world.dt_s - mass * GRAVITY) @ (u / np.linalg.norm(u)))
+            net = float(((p1 - p0) / rig.world.dt_s - mass * gravity) @ (u / np.linalg.norm(u)))
             p0 = p1
             squeeze = -plant.k_n_m * (plant.rotor_m - plant.jaw.position)  # each finger's push from the drive
             tax = [pd.taxel_forces_n() for pd in pads]
@@ -116,7 +120,7 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, prof
     return {"subject": subject, "yaw_rad": yaw_rad, "instance": instance, "slosh": slosh, "mass_kg": mass,
             "sigma_n": highpass_feature(ta, fa)[1], "sigma_after_start_n": highpass_feature(ta[late], fa[late])[1],
             "physical_sigma_after_start_n": sig,
-            "held": bool(fa[:, :7].sum(axis=1).min() > 0.3 and fa[:, 7:].sum(axis=1).min() > 0.3)}
+            "held": _held_throughout(fa, TrialConfig().contact_threshold_n)}
 
 
 def _run(args: tuple[str, float, int, bool, str]) -> dict[str, Any]:

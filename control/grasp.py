@@ -97,9 +97,9 @@ class WristRoll:
     """Side-to-side roll of the wrist at ``frequency_hz`` (seed 000 §III: about 0.6 Hz) around ``centre_rad``.
 
     ``profile`` "sine": a sinusoid. "back_and_forth": from one side to the other at a constant rate, reversing at
-    ``max_acceleration_rad_s2`` (what a joint commanded side to side does; the Panda's joint 7 allows 20 rad/s², its
-    jerk limit makes the corners 2 ms wide, not modelled): seed 000 sees "a spike ... whenever the direction of
-    rotation undergoes a change". Both pass the centre rising at t = start_s, at full rate."""
+    ``max_acceleration_rad_s2`` (what a joint commanded side to side does; give it the arm's limit, e.g.
+    ``scene.ArmModel.MAX_ACCELERATION_RAD_S2``; jerk limits are not modelled): seed 000 sees "a spike ... whenever
+    the direction of rotation undergoes a change". Both pass the centre rising at t = start_s, at full rate."""
 
     frequency_hz: float = 0.6
     amplitude_rad: float = 0.8

@@ -55,6 +55,32 @@ FAST_SWITCH_INTERVAL_S = 0.0002  # CPython's GIL switch interval while a rig run
 T = TypeVar("T")
 
 
+class _FastSwitchInterval:
+    """The short switch interval holds while any rig of this process runs as fast as it can; the interval from
+    before the first comes back after the last."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._running = 0
+        self._saved_s = sys.getswitchinterval()
+
+    def enter(self) -> None:
+        with self._lock:
+            if self._running == 0:
+                self._saved_s = sys.getswitchinterval()
+                sys.setswitchinterval(min(self._saved_s, FAST_SWITCH_INTERVAL_S))
+            self._running += 1
+
+    def exit(self) -> None:
+        with self._lock:
+            self._running -= 1
+            if self._running == 0:
+                sys.setswitchinterval(self._saved_s)
+
+
+_FAST_SWITCH = _FastSwitchInterval()
+
+
 @dataclass
 class TraceEvent:
     t_s: float
@@ -534,9 +560,9 @@ class Rig:
         # blocking call: `touchstack run tactile-test` took 10-67 s (pyserial's import) and its STREAM replies
         # timed out. A short interval hands it over within 0.2 ms (a yield every step instead cost ~100 µs with
         # time.sleep(0); os.sched_yield gave the core away to other processes: fewer frames in the BioTac e2e test).
-        switch_s = sys.getswitchinterval()
-        if self.speed is None:
-            sys.setswitchinterval(min(switch_s, FAST_SWITCH_INTERVAL_S))
+        fast = self.speed is None
+        if fast:
+            _FAST_SWITCH.enter()
         try:
             while not self._stop.is_set():
                 with self._lock:
@@ -556,7 +582,8 @@ class Rig:
             self.error = e
             self._stop.set()
         finally:
-            sys.setswitchinterval(switch_s)
+            if fast:
+                _FAST_SWITCH.exit()
 
     _lagged_s = 0.0
 

@@ -47,6 +47,7 @@ class ArmModel:
     HAND_LINK = 8
     MAX_TORQUE_NM = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)  # Panda datasheet limits
     MAX_VELOCITY_RAD_S = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
+    MAX_ACCELERATION_RAD_S2 = (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)  # libfranka's joint limits
 
     def __init__(self, world: "World", base_position: tuple[float, float, float] = (-0.55, 0.0, 0.0)) -> None:
         self.world = world
