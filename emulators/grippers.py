@@ -28,6 +28,7 @@ import pybullet as p
 
 from . import contact
 from .contact import Contact, PadGeometry
+from .grip_balance import GripBalance
 
 if TYPE_CHECKING:
     from .world import World
@@ -58,7 +59,9 @@ class Joint:
         self.lower, self.upper = float(info[8]), float(info[9])
         self.max_force = float(info[10])  # the motor's hardware limit (URDF effort)
         self._torque_mode = False
-        self._commanded_torque = 0.0
+        self._commanded_torque = 0.0  # applies in the next step
+        self._applied_torque = 0.0  # applied in the last step, where a command came after it (a post-step hook)
+        self._commanded_at_step = -1
         self._ft_enabled = False  # the reaction sensor costs solver time: enabled on first use
 
     def _state(self) -> tuple[Any, ...]:
@@ -73,9 +76,16 @@ class Joint:
         return float(self._state()[1])
 
     @property
+    def torque_mode(self) -> bool:
+        """Driven by a commanded force/torque (:meth:`set_torque`), not by a velocity or position motor."""
+        return self._torque_mode
+
+    @property
     def effort(self) -> float:
         """Force/torque the motor applied in the last step (N or N·m, along the joint axis)."""
-        return self._commanded_torque if self._torque_mode else float(self._state()[3])
+        if not self._torque_mode:
+            return float(self._state()[3])
+        return self._applied_torque if self._commanded_at_step == self.world.steps else self._commanded_torque
 
     def reaction(self) -> np.ndarray:
         """Joint reaction wrench (Fx, Fy, Fz, Mx, My, Mz) in the child link's joint frame, last step. The sensor is
@@ -107,11 +117,14 @@ class Joint:
 
     def set_torque(self, torque: float) -> None:
         """Apply a force/torque directly (the velocity motor is released first, as pybullet requires)."""
-        if not self._torque_mode:
+        if not self._torque_mode:  # the last step ran on the velocity motor: what it applied
+            self._applied_torque, self._commanded_at_step = float(self._state()[3]), self.world.steps
             p.setJointMotorControl2(self.body, self.index, p.VELOCITY_CONTROL, force=0.0,
                                     physicsClientId=self.world.client)
             self._torque_mode = True
         lim = self.max_force if self.max_force > 0 else abs(torque)
+        if self._commanded_at_step != self.world.steps:  # the first command since the last step, which ran on the
+            self._applied_torque, self._commanded_at_step = self._commanded_torque, self.world.steps  # previous one
         self._commanded_torque = max(-lim, min(lim, float(torque)))  # np.clip costs ~5 µs a call, every step
         p.setJointMotorControl2(self.body, self.index, p.TORQUE_CONTROL, force=self._commanded_torque,
                                 physicsClientId=self.world.client)
@@ -162,6 +175,11 @@ class Actuator:
         f = np.array([j.effort for j in self.joints])
         return float(-(f * np.sign(self.ratios)).mean()) if self.kind == "opening" else float(f @ self.ratios)
 
+    @property
+    def torque_driven(self) -> bool:
+        """All its joints in torque mode (:meth:`set_force`): :attr:`effort` is then the commanded force itself."""
+        return all(j.torque_mode for j in self.joints)
+
     def set_velocity(self, velocity: float, max_force: float) -> None:
         for j, r, s in zip(self.joints, self.ratios, self._split):
             j.set_velocity(r * velocity, max_force * s)
@@ -199,12 +217,17 @@ class PadModel:
     memory: contact.ContactMemory | None = field(default=None, repr=False)  # see ContactMemory; box faces only
 
     def contacts(self) -> list[Contact]:
-        """Contact points on this pad after the last physics step (cached per step)."""
+        """Contact points on this pad after the last physics step (cached per step). On a body the jaw's pads alone
+        hold, their normal forces are rescaled to the pad's load from Newton's laws (``grip_balance``); the shape of
+        the contact (its points and gaps) stays the solver's."""
         w = self.gripper.world
         if self._cache_step != w.steps:
             self._cache = contact.pad_contacts(w, self.gripper.body, self.link_index)
             if self.memory is not None:
                 self._cache = self.memory.update(w, self.gripper.body, self.link_index, self._cache)
+            held = self.gripper.balance.loads_n() if self.gripper.balance is not None else None
+            if held is not None and self._cache:
+                _rescale(self._cache, held[1][self.name])
             self._cache_step = w.steps
             self._forces = None
         return self._cache
@@ -221,9 +244,15 @@ class PadModel:
         return contact.taxel_pressures_pa(self.geometry, self.contacts())
 
     def normal_force_n(self) -> float:
-        """Total normal force on the pad (all of it, sensed or not); cheap (no contact geometry)."""
+        """Total normal force on the pad (all of it, sensed or not); cheap (no contact geometry). Newton's load on
+        a body the pads alone hold, as :meth:`contacts`."""
         if self._cache_step == self.gripper.world.steps:
             return float(sum(c.normal_force_n for c in self._cache))
+        held = self.gripper.balance.loads_n() if self.gripper.balance is not None else None
+        return held[1][self.name] if held is not None else self.solver_normal_force_n()
+
+    def solver_normal_force_n(self) -> float:
+        """Total normal force on the pad as pybullet's contact impulses give it."""
         return contact.pad_normal_force_n(self.gripper.world, self.gripper.body, self.link_index)
 
     def contact_area_m2(self, threshold_pa: float = 200.0) -> float:
@@ -233,6 +262,13 @@ class PadModel:
         """World position and quaternion (x, y, z, w) of the pad frame."""
         s = p.getLinkState(self.gripper.body, self.link_index, physicsClientId=self.gripper.world.client)
         return np.asarray(s[4]), np.asarray(s[5])
+
+
+def _rescale(contacts: list[Contact], load_n: float) -> None:
+    """Scale the contacts' normal forces to sum to ``load_n``, in the solver's proportions (evenly if it put none)."""
+    total = sum(c.normal_force_n for c in contacts)
+    for c in contacts:
+        c.normal_force_n = c.normal_force_n * load_n / total if total > 0.0 else load_n / len(contacts)
 
 
 class GripperModel:
@@ -280,6 +316,13 @@ class GripperModel:
                 dims = shape[0][3]
                 pad.memory = contact.ContactMemory(geom.elastomer_thickness_m, (dims[2] / 2, dims[1] / 2))
             self.pads[pname] = pad
+        # a parallel jaw whose two fingers a linkage ties: the pads' loads on a body they alone hold follow from
+        # Newton's laws (grip_balance), not from the solver's impulses
+        jaw = self.actuators.get("jaw")
+        self.balance: GripBalance | None = None
+        if jaw is not None and jaw.kind == "opening" and self.spec["actuators"]["jaw"].get("linkage", False) \
+                and len(self.pads) == 2:
+            self.balance = GripBalance(self, tuple(self.pads), jaw)  # type: ignore[arg-type]
         self._attach: int | None = None
 
     def _couple(self, aname: str, joints: list[Joint]) -> None:

@@ -41,6 +41,7 @@ class World:
             raise ValueError(f"physics_hz must be ≥ 1, got {physics_hz}")
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         self.dt_s = 1.0 / physics_hz
+        self.gravity_m_s2 = np.array((0.0, 0.0, gravity_m_s2))
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.steps = 0
