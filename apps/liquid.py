@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,19 +37,22 @@ SUBJECTS = (("juice_bottle_a", "full_closed", True), ("juice_bottle_a", "empty_c
             ("water_bottle", "full_closed", True), ("water_bottle", "empty_closed", False),
             ("dummy", "", False), ("tape_dispenser", "", False))
 SEED_RESULTS = {"liquid_recognition_sigma": 0.919, "liquid_recognition_sigma_weight": 0.985}
-ROLL = WristRoll(frequency_hz=0.6, amplitude_rad=0.6)
+#: 0.6 Hz, ±0.6 rad, the swing growing from rest over its first second (an arm starts from rest)
+ROLL = WristRoll(frequency_hz=0.6, amplitude_rad=0.6, ramp_s=1.0)
 LIFT_M = 0.08
 
 
-def roll_points(roll_s: float, dt_s: float = 0.01, roll: WristRoll = ROLL) -> list[list[float]]:
-    """Wrist set points [[t_s, angle_rad], ...]: ``roll`` (the app's ``ROLL``: 0.6 Hz about the hand's neutral angle)
-    for ``roll_s``.
+def roll_points(roll_s: float, centre_rad: float, dt_s: float = 0.01, roll: WristRoll = ROLL) -> list[list[float]]:
+    """Wrist set points [[t_s, angle_rad], ...] for ``roll_s``: ``roll`` (the app's ``ROLL``) about ``centre_rad``,
+    the wrist's angle when the roll starts (give the angle the arm reports). The lift's inverse kinematics leaves
+    joint 7 wherever it holds the hand's orientation (-0.24 rad on the liquid rig); a roll about any other angle
+    first jerks the wrist there at full speed, a jolt the grip feels for 0.3 s (the rigid dummy's σ 0.037 N against
+    0.012 N without it), and then swings the grip axis off-centre.
 
-    A roll faded in and out from rest (it removes the start's jerk) was tried twice. The first time, the rigid
-    dummy's load stepped between taxels (σ 0.24-0.37 N); the cause was the contact region collapsing with
-    pybullet's manifold, since fixed by ``contact.ContactMemory``. After that fix, the faded roll left the app's
-    dummy σ where this roll puts it (0.062-0.081 N against 0.059-0.075 N)."""
-    return [[float(t), roll.angle_rad(float(t))] for t in np.arange(0.0, roll_s + dt_s / 2, dt_s)]
+    Before ``contact.ContactMemory``, a roll faded in from rest left the rigid dummy's load stepping between taxels
+    (σ 0.24-0.37 N): the contact region collapsed with pybullet's manifold."""
+    r = replace(roll, centre_rad=centre_rad)
+    return [[float(t), r.angle_rad(float(t))] for t in np.arange(0.0, roll_s + dt_s / 2, dt_s)]
 
 
 @dataclass
@@ -91,7 +94,7 @@ def liquid_trial(lab: "EmulatedLab", client: "GripperClient", profile: "GripperP
     t_lift = client.wait_update().t_s
     lab.scene("lift", height_m=LIFT_M, duration_s=1.0)
     client.wait_until(lambda s: s.t_s >= t_lift + 1.5)
-    points = roll_points(roll_s)
+    points = roll_points(roll_s, centre_rad=float(lab.scene("describe")["wrist_angle_rad"]))
     rec = client.start_recording()
     t_roll = client.wait_update().t_s
     lab.scene("wrist_trajectory", points=points)

@@ -6,8 +6,9 @@ the rigid contact do anyway; the rigid dummy and the empty bottles show that flo
 
 Per trial: the Teensy's wire commands grasp (the switching grasp's slow approach, then its 20 N probe), the arm lifts
 8 cm, the wrist follows the app's roll (``apps.liquid.roll_points``, 5 s), and σ is eq. 16-18 on the 200 Hz taxel
-frames over the roll (``perception.container.highpass_feature``), also after its first 0.3 s (the roll starts at
-speed). Instances 0..n-1, each placed at its own turn (``--yaws``).
+frames over the roll (``perception.container.highpass_feature``), also after its first 0.3 s (where a roll that
+started at speed, or away from the wrist's angle, jolted the grip). Instances 0..n-1, each placed at its own turn
+(``--yaws``).
 
     python benchmarks/bench_liquid_sigma.py [--subjects OBJ[/STATE] ...] [--yaws 0 1.3 2.6 4.0]
                                             [--roll sine|back_and_forth] [--json]
@@ -18,12 +19,15 @@ speed). Instances 0..n-1, each placed at its own turn (``--yaws``).
 Lockstep: no bus, no wall-clock timing in the signal, so a run is deterministic; the app's trials over the bus differ
 from these by their command timing (its σ for the same subject spreads wider).
 
-A second table diagnoses the floor, on the pads' physical taxel forces (no sensor chain), each step: "solver" as the
-pads report them (pybullet's contact impulses); "balance" the same taxel shapes scaled so each pad carries what
-Newton's laws say it must: the two fingers together push with twice the drive's force (the Teensy plant's train),
-and the difference between them is the object's net force along the grip axis, dP/dt - m·g from its links' momenta
-(valid once it is lifted, the pads its only contacts); "drive only" leaves that difference out. Where "balance" is
-far below "solver", the solver's impulses, not the object's motion, make the floor.
+A second table looks at the pads' physical taxel forces (no sensor chain) every frame: "pads" as the scene's pads
+report them (on a lifted body, the loads ``emulators.grip_balance`` derives from Newton's laws: twice the drive's
+push between the two, and their difference the body's net force along the grip axis); "drive only" the same taxel
+shapes carrying the drive's push alone, the difference left out: what the line contact's split among taxels makes
+without the body's motion.
+
+Measured with it (December 2026): with the pads' loads from pybullet's contact impulses, and the roll starting at
+speed 0.24 rad away from the wrist's angle, the dummy read 0.053 N, the empties 0.024 N and the sloshing mode made
+no difference (ratios 0.69-1.04); the solver's impulses and the start's jolt were the floor.
 """
 
 from __future__ import annotations
@@ -38,7 +42,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet as pb
 from tqdm import tqdm
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))  # the liquid tests' grasp-and-lift
@@ -49,7 +52,8 @@ ROLL_S = 5.0
 FRAME_S = 0.005  # the main job's 200 Hz taxel stream
 
 
-def trial(subject: str, yaw_rad: float, instance: int, slosh: bool, profile: str = "sine") -> dict[str, Any]:
+def trial(subject: str, yaw_rad: float, instance: int, slosh: bool, profile: str = "sine",
+          ramp_s: float = 0.0) -> dict[str, Any]:
     from touchstack.emulators import objects
 
     obj, _, state = subject.partition("/")
@@ -57,19 +61,19 @@ def trial(subject: str, yaw_rad: float, instance: int, slosh: bool, profile: str
     if not slosh:  # the baseline: the liquid's first sloshing mode removed, its mass kept on the bottle
         objects.slosh_mode = lambda *a: (0.0, 0.0, 0.0)  # type: ignore[assignment]
     try:
-        return _roll(obj, state, yaw_rad, instance, slosh, profile)
+        return _roll(obj, state, yaw_rad, instance, slosh, profile, ramp_s)
     finally:
         objects.slosh_mode = with_mode
 
 
-def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, profile: str) -> dict[str, Any]:
+def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, profile: str,
+          ramp_s: float) -> dict[str, Any]:
     from dataclasses import replace
 
     from liquid_rig import grasp_and_lift
 
     from touchstack.apps.grasp_trial import TrialConfig
     from touchstack.apps.liquid import ROLL, _held_throughout, roll_points
-    from touchstack.emulators.objects import G_M_S2
     from touchstack.emulators.scene import ArmModel
     from touchstack.emulators.rig import Rig
     from touchstack.perception.container import highpass_feature
@@ -78,44 +82,26 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, prof
     with tempfile.TemporaryDirectory() as tmp, Rig("liquid-teensy", seed=0, manual=True,
                                                    device_dir=Path(tmp) / "dev") as rig:
         emu = grasp_and_lift(rig, obj, grip_s=3.0, yaw_rad=yaw_rad, state=state or None, instance=instance)
-        body, cl, plant = rig.scene.object.body, rig.world.client, emu.fw.plant
-        mass = float(rig.scene.object.mass_kg)
-        links = list(range(pb.getNumJoints(body, physicsClientId=cl)))
-        link_kg = np.array([pb.getDynamicsInfo(body, i, physicsClientId=cl)[0] for i in [-1, *links]])
+        plant, mass = emu.fw.plant, float(rig.scene.object.mass_kg)
         pads = [rig.scene.gripper.pads[n] for n in ("left", "right")]
 
-        def momentum() -> np.ndarray:
-            v = [pb.getBaseVelocity(body, physicsClientId=cl)[0]]
-            v += [st[6] for st in pb.getLinkStates(body, links, computeLinkVelocity=1, physicsClientId=cl)]
-            return np.asarray(link_kg @ np.asarray(v))
-
-        roll = replace(ROLL, profile=profile, max_acceleration_rad_s2=ArmModel.MAX_ACCELERATION_RAD_S2[6])
-        rig.scene_command("wrist_trajectory", points=roll_points(ROLL_S, roll=roll))
-        t, frames, solver, balance, drive = [], [], [], [], []
-        gravity = np.array([0.0, 0.0, -G_M_S2])
-        p0 = momentum()
+        roll = replace(ROLL, profile=profile, max_acceleration_rad_s2=ArmModel.MAX_ACCELERATION_RAD_S2[6],
+                       ramp_s=ramp_s)
+        rig.scene_command("wrist_trajectory", points=roll_points(ROLL_S, rig.scene.arm.wrist_angle_rad, roll=roll))
+        t, frames, physical, drive = [], [], [], []
         steps = int(round(FRAME_S / rig.world.dt_s))
-        for k in range(int(round(ROLL_S / rig.world.dt_s))):
-            rig.advance(rig.world.dt_s)
-            p1 = momentum()
-            if (k + 1) % steps:
-                p0 = p1
-                continue
+        for _ in range(int(round(ROLL_S / FRAME_S))):
+            rig.advance(steps * rig.world.dt_s)
             t.append(rig.time_s)
             frames.append(np.asarray(emu.fw.sample().taxels_mn, dtype=float) / 1000.0)
-            u = pads[1].pose()[0] - pads[0].pose()[0]  # grip axis, left pad towards right
-            net = float(((p1 - p0) / rig.world.dt_s - mass * gravity) @ (u / np.linalg.norm(u)))
-            p0 = p1
             squeeze = -plant.k_n_m * (plant.rotor_m - plant.jaw.position)  # each finger's push from the drive
             tax = [pd.taxel_forces_n() for pd in pads]
             unit = [f / max(pd.normal_force_n(), 1e-9) for f, pd in zip(tax, pads)]  # taxel shape per newton
-            solver.append(np.concatenate(tax))
-            balance.append(np.concatenate([unit[0] * (squeeze + net / 2), unit[1] * (squeeze - net / 2)]))
+            physical.append(np.concatenate(tax))
             drive.append(np.concatenate([unit[0] * squeeze, unit[1] * squeeze]))
     ta = np.array(t)
     late = ta - ta[0] > 0.3
-    sig = {name: highpass_feature(ta[late], np.array(x)[late])[1]
-           for name, x in (("solver", solver), ("balance", balance), ("drive", drive))}
+    sig = {name: highpass_feature(ta[late], np.array(x)[late])[1] for name, x in (("pads", physical), ("drive", drive))}
     fa = np.array(frames)
     return {"subject": subject, "yaw_rad": yaw_rad, "instance": instance, "slosh": slosh, "mass_kg": mass,
             "sigma_n": highpass_feature(ta, fa)[1], "sigma_after_start_n": highpass_feature(ta[late], fa[late])[1],
@@ -123,7 +109,7 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, prof
             "held": _held_throughout(fa, TrialConfig().contact_threshold_n)}
 
 
-def _run(args: tuple[str, float, int, bool, str]) -> dict[str, Any]:
+def _run(args: tuple[str, float, int, bool, str, float]) -> dict[str, Any]:
     return trial(*args)
 
 
@@ -133,10 +119,16 @@ def main() -> int:
     ap.add_argument("--yaws", nargs="+", type=float, default=[0.0, 1.3, 2.6, 4.0],
                     help="placement turns (rad), one instance each")
     ap.add_argument("--roll", choices=("sine", "back_and_forth"), default="sine", help="the wrist's roll profile")
+    ap.add_argument("--ramp-s", type=float, default=None,
+                    help="the roll's swing grows from rest over this long (WristRoll.ramp_s; default the app's)")
     ap.add_argument("--jobs", type=int, default=2, help="trials run in parallel (processes)")
     ap.add_argument("--json", action="store_true", help="print the trials as JSON")
     a = ap.parse_args()
-    cases = [(s, y, i, slosh, a.roll) for s in a.subjects for i, y in enumerate(a.yaws) for slosh in (True, False)]
+    from touchstack.apps.liquid import ROLL
+
+    ramp_s = ROLL.ramp_s if a.ramp_s is None else a.ramp_s
+    cases = [(s, y, i, slosh, a.roll, ramp_s) for s in a.subjects for i, y in enumerate(a.yaws)
+             for slosh in (True, False)]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=a.jobs) as pool:
         rows = list(tqdm(pool.map(_run, cases), total=len(cases), unit="trial", desc="liquid sigma"))
@@ -158,11 +150,11 @@ def main() -> int:
               f"{m_off:7.3f} ± {np.std([r['sigma_n'] for r in off]):.3f} {m_on / m_off:6.2f} "
               f"{late[0]:13.3f} / {late[1]:.3f}" + (f"  ({dropped} not held)" if dropped else ""))
     print("ratio: sigma with the sloshing mode over sigma with it removed (the baseline), same instances and turns")
-    print("\nthe floor, on the pads' physical taxel forces after 0.3 s (mean over instances; slosh on / removed):")
-    print(f"{'subject':30s} {'solver':>15s} {'balance':>15s} {'drive only':>15s}")
+    print("\non the pads' physical taxel forces after 0.3 s (mean over instances; slosh on / removed):")
+    print(f"{'subject':30s} {'pads':>15s} {'drive only':>15s}")
     for s in a.subjects:
         cols = []
-        for name in ("solver", "balance", "drive"):
+        for name in ("pads", "drive"):
             on, off = (np.mean([r["physical_sigma_after_start_n"][name] for r in rows
                                 if r["subject"] == s and r["slosh"] is flag]) for flag in (True, False))
             cols.append(f"{on:.3f} / {off:.3f}")

@@ -99,13 +99,17 @@ class WristRoll:
     ``profile`` "sine": a sinusoid. "back_and_forth": from one side to the other at a constant rate, reversing at
     ``max_acceleration_rad_s2`` (what a joint commanded side to side does; give it the arm's limit, e.g.
     ``scene.ArmModel.MAX_ACCELERATION_RAD_S2``; jerk limits are not modelled): seed 000 sees "a spike ... whenever
-    the direction of rotation undergoes a change". Both pass the centre rising at t = start_s, at full rate."""
+    the direction of rotation undergoes a change". Both pass the centre rising at t = start_s, at full rate, unless
+    ``ramp_s`` > 0: then the swing grows from nothing over the first ``ramp_s`` (a raised-cosine envelope), so the
+    wrist starts from rest, as an arm does, instead of jumping to the full rate (a jerk the grip feels as a
+    transient, the weight's, not the contents')."""
 
     frequency_hz: float = 0.6
     amplitude_rad: float = 0.8
     centre_rad: float = 0.0
     profile: str = "sine"
     max_acceleration_rad_s2: float = 20.0
+    ramp_s: float = 0.0
 
     def __post_init__(self) -> None:
         if self.profile not in ("sine", "back_and_forth"):
@@ -123,18 +127,26 @@ class WristRoll:
         return None if disc < 0.0 or a <= 0.0 else (a * half - math.sqrt(disc)) / 2.0
 
     def angle_rad(self, t_s: float, start_s: float = 0.0) -> float:
+        return self.centre_rad + self._envelope(t_s - start_s) * self._swing_rad(t_s, start_s)
+
+    def _envelope(self, t_s: float) -> float:
+        if self.ramp_s <= 0.0 or t_s >= self.ramp_s:
+            return 1.0
+        return 0.5 * (1.0 - math.cos(math.pi * max(t_s, 0.0) / self.ramp_s))
+
+    def _swing_rad(self, t_s: float, start_s: float) -> float:
         if self.profile == "sine":
-            return self.centre_rad + self.amplitude_rad * math.sin(2.0 * math.pi * self.frequency_hz * (t_s - start_s))
+            return self.amplitude_rad * math.sin(2.0 * math.pi * self.frequency_hz * (t_s - start_s))
         v, a, half = self._cruise_rad_s() or 0.0, self.max_acceleration_rad_s2, 0.5 / self.frequency_hz
         # phase within a full period, 0 at the start of a rising half (at -amplitude); the centre is a quarter on
         ph = (t_s - start_s + half / 2.0) % (2.0 * half)
         sign = 1.0 if ph < half else -1.0
         tau = ph if ph < half else ph - half
-        ramp = v / a
-        if tau < ramp:
+        t_acc = v / a
+        if tau < t_acc:
             rel = 0.5 * a * tau * tau
-        elif tau < half - ramp:
-            rel = 0.5 * a * ramp * ramp + v * (tau - ramp)
+        elif tau < half - t_acc:
+            rel = 0.5 * a * t_acc * t_acc + v * (tau - t_acc)
         else:
             rel = 2.0 * self.amplitude_rad - 0.5 * a * (half - tau) ** 2
-        return self.centre_rad + sign * (rel - self.amplitude_rad)
+        return sign * (rel - self.amplitude_rad)

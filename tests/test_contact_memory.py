@@ -17,7 +17,7 @@ from liquid_rig import grasp_and_lift
 def test_a_rolled_dummys_line_contact_does_not_collapse_with_the_manifold(tmp_path: Path) -> None:
     with Rig("liquid-teensy", seed=0, manual=True, device_dir=tmp_path / "dev") as rig:
         grasp_and_lift(rig, "dummy", grip_s=2.37)
-        rig.scene_command("wrist_trajectory", points=roll_points(2.6))
+        rig.scene_command("wrist_trajectory", points=roll_points(2.6, rig.scene.arm.wrist_angle_rad))
         pads = [rig.scene.gripper.pads[n] for n in ("left", "right")]
         sums, region = [], []
         for _ in range(2600):

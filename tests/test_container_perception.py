@@ -117,3 +117,17 @@ def test_tree_cross_validation_separates_separable_classes() -> None:
     # labels carry no information: the tree must not find any
     ev3 = cross_validate(rng.normal(0, 1, (60, 2)), rng.permutation(y))
     assert ev3.recognition_rate < 0.8
+
+
+def test_wrist_roll_ramp_starts_from_rest_then_follows_the_roll() -> None:
+    for profile in ("sine", "back_and_forth"):
+        plain = WristRoll(frequency_hz=0.6, amplitude_rad=0.6, profile=profile)
+        ramped = WristRoll(frequency_hz=0.6, amplitude_rad=0.6, profile=profile, ramp_s=1.0)
+        t = np.arange(0.0, 3.0, 1e-4)
+        q = np.array([ramped.angle_rad(x) for x in t])
+        qd = np.gradient(q, t)
+        assert q[0] == 0.0 and abs(qd[1]) < 1e-3  # at rest at the start
+        assert abs(np.gradient([plain.angle_rad(x) for x in t[:3]], t[:3])[0]) > 1.0  # the plain roll jumps to speed
+        assert np.abs(np.diff(qd)).max() < 0.01  # no step in rate anywhere
+        late = t >= 1.0
+        assert np.allclose(q[late], [plain.angle_rad(x) for x in t[late]])

@@ -75,7 +75,7 @@ def test_rolled_tape_dispenser_slips_and_the_app_sees_whether_it_stayed_held(tmp
             rig.advance(0.005)
             hold.append(_relative_angle_deg(q0, pose_in_hand()[1]))
         _, q1 = pose_in_hand()
-        pts = roll_points(5.0)
+        pts = roll_points(5.0, rig.scene.arm.wrist_angle_rad)
         rig.scene_command("wrist_trajectory", points=pts)
         t_roll = rig.time_s
         turn, held, t_s, frames = [], [], [], []

@@ -20,7 +20,7 @@ from liquid_rig import grasp_and_lift
 def test_rolled_dummy_taxels_follow_the_pad_force(tmp_path: Path) -> None:
     with Rig("liquid-teensy", seed=0, manual=True, device_dir=tmp_path / "dev") as rig:
         emu = grasp_and_lift(rig, "dummy", grip_s=3.0)
-        pts = roll_points(2.0)  # the app's roll
+        pts = roll_points(2.0, rig.scene.arm.wrist_angle_rad)  # the app's roll
         rig.scene_command("wrist_trajectory", points=pts)
         t_roll = rig.time_s
         pads = rig.scene.gripper.pads
