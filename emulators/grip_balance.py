@@ -53,7 +53,7 @@ class GripBalance:
         self._loads: tuple[int, dict[str, float]] | None = None
         self._samples: list[tuple[int, np.ndarray]] = []  # (step, momentum) of the held body, oldest first
         self._body = -1
-        self._link_kg: dict[int, np.ndarray] = {}
+        self._link_kg = np.zeros(0)  # the held body's link masses, base first
 
     def loads_n(self) -> tuple[int, dict[str, float]] | None:
         """(held body, {pad name: normal load N}) after the last physics step, or None where the solver's stand."""
@@ -78,18 +78,20 @@ class GripBalance:
 
     def _momentum(self, body: int) -> np.ndarray:
         cl = self.gripper.world.client
-        n = p.getNumJoints(body, physicsClientId=cl)
-        if body not in self._link_kg:
-            self._link_kg[body] = np.array([p.getDynamicsInfo(body, i, physicsClientId=cl)[0] for i in range(-1, n)])
+        n = len(self._link_kg) - 1
         v = [p.getBaseVelocity(body, physicsClientId=cl)[0]]
         if n:
             v += [s[6] for s in p.getLinkStates(body, list(range(n)), computeLinkVelocity=1, physicsClientId=cl)]
-        return np.asarray(self._link_kg[body] @ np.asarray(v))
+        return np.asarray(self._link_kg @ np.asarray(v))
 
     def _compute(self) -> tuple[int, dict[str, float]] | None:
         body = self._held_body()
-        if body != self._body:
+        if body != self._body:  # a new hold; pybullet reuses a removed body's id, so its masses are read afresh
             self._samples, self._body = [], -1 if body is None else body
+            if body is not None:
+                cl = self.gripper.world.client
+                self._link_kg = np.array([p.getDynamicsInfo(body, i, physicsClientId=cl)[0]
+                                          for i in range(-1, p.getNumJoints(body, physicsClientId=cl))])
         if body is None:
             return None
         w = self.gripper.world
@@ -99,7 +101,7 @@ class GripBalance:
         if not old:
             return None
         step0, p0 = old[-1]
-        net = (momentum - p0) / ((w.steps - step0) * w.dt_s) - self._link_kg[body].sum() * w.gravity_m_s2
+        net = (momentum - p0) / ((w.steps - step0) * w.dt_s) - self._link_kg.sum() * w.gravity_m_s2
         a, b = (self.gripper.pads[n] for n in self.pad_names)
         axis = b.pose()[0] - a.pose()[0]
         diff = float(net @ axis) / float(np.linalg.norm(axis))

@@ -67,3 +67,22 @@ def test_held_body_pad_loads_follow_newton(tmp_path: Path) -> None:
         # what the balance replaces: the solver's squeeze wanders from the drive's while the hand rolls
         assert np.sqrt(np.mean(np.square(solver_sums))) > 0.1
         assert emu.fw.sample().taxels_mn  # the stream still reads the pads
+
+
+def test_a_new_object_under_a_reused_body_id_is_weighed_afresh(tmp_path: Path) -> None:
+    # pybullet gives a swapped-in object the id of the one removed: the balance must not keep the old one's links
+    with Rig("liquid-teensy", seed=0, manual=True, device_dir=tmp_path / "dev") as rig:
+        g = rig.scene.gripper
+        ids = []
+        for obj, state in (("juice_bottle_a", "full_closed"), ("dummy", None), ("juice_bottle_a", "empty_closed")):
+            emu = grasp_and_lift(rig, obj, grip_s=3.0, state=state)
+            rig.advance(0.01)
+            held = g.balance.loads_n() if g.balance is not None else None
+            assert held is not None and held[0] == rig.scene.object.body
+            ids.append(held[0])
+            solver = [g.pads[n].solver_normal_force_n() for n in ("left", "right")]
+            assert np.allclose([held[1]["left"], held[1]["right"]], solver, rtol=0.03)
+            assert not emu.fw.fault
+            emu.on_bytes(b"POS 100\n", rig.time_s)
+            rig.advance(1.0)
+        assert len(set(ids)) < len(ids)  # the case this guards: an id came back
