@@ -276,7 +276,7 @@ def register(sub: Any) -> None:
     p = sub.add_parser("liquid", help="seed 000 §III: liquid detection by rolling the wrist",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--gripper", default="teensy", help="gripper profile (apps/grippers.toml) or a TOML file")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="rig and placement seed (default 0)")
     p.add_argument("--trials-per-subject", type=int, default=3, help="trials per object and state (default 3)")
     p.add_argument("--holdout-seed", type=int, help="also test on fresh instances never seen in training")
     p.add_argument("--realtime", action="store_true", help="run the rig at real time instead of as fast as it can")
