@@ -2,8 +2,10 @@
 
 pybullet's contact impulses on a body squeezed between two pads are not the pads' loads while the hand moves: their
 common part (the squeeze) wanders by about 1 N rms from what the drive pushes with, and their difference from what
-the body's momentum needs (``benchmarks/bench_liquid_sigma.py``, "solver" against "balance"). More solver
-iterations, compliant pads, split impulse and the gear's ERP do not change that. At rest the two agree.
+the body's momentum needs (a 32 g bottle: -1 to +3.7 N, where its momentum needs -0.25 to +0.13 N). More solver
+iterations, compliant pads, split impulse and the gear's ERP do not change that. At rest the two agree. On seed 000's
+rolled bottles those impulses were the tactile feature's floor (``benchmarks/bench_liquid_sigma.py``: empty bottles
+0.024 N with them, 0.007 N with these loads).
 
 A body whose only contacts are the two pads (lifted, or sliding out of them) obeys, along the grip axis ``u`` (from
 pad a to pad b, both faces normal to it):
