@@ -82,7 +82,7 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, prof
     with tempfile.TemporaryDirectory() as tmp, Rig("liquid-teensy", seed=0, manual=True,
                                                    device_dir=Path(tmp) / "dev") as rig:
         emu = grasp_and_lift(rig, obj, grip_s=3.0, yaw_rad=yaw_rad, state=state or None, instance=instance)
-        plant, mass = emu.fw.plant, float(rig.scene.object.mass_kg)
+        jaw, mass = rig.scene.gripper.jaw, float(rig.scene.object.mass_kg)
         pads = [rig.scene.gripper.pads[n] for n in ("left", "right")]
 
         roll = replace(ROLL, profile=profile, max_acceleration_rad_s2=ArmModel.MAX_ACCELERATION_RAD_S2[6],
@@ -94,7 +94,7 @@ def _roll(obj: str, state: str, yaw_rad: float, instance: int, slosh: bool, prof
             rig.advance(steps * rig.world.dt_s)
             t.append(rig.time_s)
             frames.append(np.asarray(emu.fw.sample().taxels_mn, dtype=float) / 1000.0)
-            squeeze = -plant.k_n_m * (plant.rotor_m - plant.jaw.position)  # each finger's push from the drive
+            squeeze = jaw.effort  # each finger's push from the drive (grip_balance's half of the pads' sum)
             tax = [pd.taxel_forces_n() for pd in pads]
             unit = [f / max(pd.normal_force_n(), 1e-9) for f, pd in zip(tax, pads)]  # taxel shape per newton
             physical.append(np.concatenate(tax))

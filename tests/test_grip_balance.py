@@ -1,6 +1,7 @@
 """The pads' loads on a body the Teensy's two pads alone hold follow Newton's laws (``emulators.grip_balance``):
 on the table the solver's impulses stand; lifted, the two pads together push with twice the drive's force and their
-difference is what the body's momentum needs (its mean rate over a few steps), also while the wrist rolls; at rest both accounts agree."""
+difference is what the body's momentum needs (its mean rate over a few steps), also while the wrist rolls; at rest
+both accounts agree."""
 
 from __future__ import annotations
 
