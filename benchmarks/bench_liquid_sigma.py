@@ -22,8 +22,8 @@ from these by their command timing (its σ for the same subject spreads wider).
 A second table looks at the pads' physical taxel forces (no sensor chain) every frame: "pads" as the scene's pads
 report them (on a lifted body, the loads ``emulators.grip_balance`` derives from Newton's laws: twice the drive's
 push between the two, and their difference the body's net force along the grip axis); "drive only" the same taxel
-shapes carrying the drive's push alone, the difference left out: what the line contact's split among taxels makes
-without the body's motion.
+shapes carrying the drive's push alone (the jaw's applied force), the difference between the pads left out: what the
+line contact's split among taxels makes, plus what of the body's motion reaches the drive through the fingers.
 
 Measured with it (December 2026): with the pads' loads from pybullet's contact impulses, and the roll starting at
 speed 0.24 rad away from the wrist's angle, the dummy read 0.053 N, the empties 0.024 N and the sloshing mode made
